@@ -8,4 +8,7 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
-.venv/bin/python -m pip install -q -e ".[test]"
+# torch first: the CPU build 2.13.0 lies on local disk here; an unpinned torch pulled in by
+# stable-baselines3 would download a CUDA build of several GB.
+.venv/bin/python -m pip install -q "torch==2.13.0"
+.venv/bin/python -m pip install -q -e ".[test,rl]"

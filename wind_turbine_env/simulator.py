@@ -234,22 +234,41 @@ class Simulator:
         self.noises = np.zeros((nb, 2, 3, self.n_nodes))
         self.noise_idx = np.full(nb, -1, np.int64)
         for i, w in enumerate(winds):
-            self.shears[i] = K.shear_table(w.shear_code, w.shear_exponent, self.params.hub_height)
-            n = w.wake_track.shape[0]
-            self.tracks[i, :n] = w.wake_track
-            self.tracks[i, n:] = w.wake_track[-1]
-            row = dict(v_mean=w.mean_speed, shear_code=w.shear_code, shear_exp=w.shear_exponent, shadow=w.shadow,
-                       wake_code=w.wake_code, n_wake=nw, white_std=w.white_std, white_hold=w.white_hold,
-                       wake_turb_std=w.wake_turbulence_std, turb_on=w.turbulence is not None)
-            if w.turbulence is not None:
-                self.turbs[i] = w.turbulence
-                row.update(turb_y0=w.turb_y[0], turb_dy=w.turb_y[1] - w.turb_y[0], turb_z0=w.turb_z[0],
-                           turb_dz=w.turb_z[1] - w.turb_z[0], turb_dt=w.turb_dt, turb_nt=tshape[0],
-                           turb_ny=tshape[2], turb_nz=tshape[1])
-            else:
-                row.update(turb_dy=1.0, turb_dz=1.0, turb_dt=1.0, turb_nt=2, turb_ny=2, turb_nz=2)
-            self.wind[i] = [float(row.get(name, 0.0)) for name in K.WIND]
-            self.seeds[i] = np.uint64(w.noise_seed)
+            self._set_row(i, w)
+
+    def set_wind(self, index: int, wind: WindRealization) -> None:
+        """Replace the wind realisation of one turbine (e.g. when a vector env resets one episode)."""
+        if not 0 <= index < self.batch:
+            raise ValueError(f"index = {index} is outside the allowed range [0, {self.batch - 1}]")
+        if (wind.wake_track.shape[0] > self.tracks.shape[1]
+                or (wind.turbulence is not None and wind.turbulence.shape != self.turbs.shape[1:])):
+            winds = list(self.winds)
+            winds[index] = wind
+            self.set_winds(winds)  # grid changed: rebuild the batch arrays
+            return
+        self.winds[index] = wind
+        self._set_row(index, wind)
+
+    def _set_row(self, i: int, w: WindRealization) -> None:
+        nw = self.tracks.shape[1]
+        tshape = self.turbs.shape[1:]
+        self.shears[i] = K.shear_table(w.shear_code, w.shear_exponent, self.params.hub_height)
+        n = w.wake_track.shape[0]
+        self.tracks[i, :n] = w.wake_track
+        self.tracks[i, n:] = w.wake_track[-1]
+        row = dict(v_mean=w.mean_speed, shear_code=w.shear_code, shear_exp=w.shear_exponent, shadow=w.shadow,
+                   wake_code=w.wake_code, n_wake=nw, white_std=w.white_std, white_hold=w.white_hold,
+                   wake_turb_std=w.wake_turbulence_std, turb_on=w.turbulence is not None)
+        if w.turbulence is not None:
+            self.turbs[i] = w.turbulence
+            row.update(turb_y0=w.turb_y[0], turb_dy=w.turb_y[1] - w.turb_y[0], turb_z0=w.turb_z[0],
+                       turb_dz=w.turb_z[1] - w.turb_z[0], turb_dt=w.turb_dt, turb_nt=tshape[0],
+                       turb_ny=tshape[2], turb_nz=tshape[1])
+        else:
+            row.update(turb_dy=1.0, turb_dz=1.0, turb_dt=1.0, turb_nt=2, turb_ny=2, turb_nz=2)
+        self.wind[i] = [float(row.get(name, 0.0)) for name in K.WIND]
+        self.seeds[i] = np.uint64(w.noise_seed)
+        self.noise_idx[i] = -1
 
     def new_state(self, *, rotor_speed, pitch, gen_torque, azimuth=0.0, blade_defl=0.0, tower_defl=0.0,
                   time=0.0) -> SimState:

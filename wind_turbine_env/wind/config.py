@@ -88,6 +88,10 @@ class Wake:
     1/(2 pi meander_time)). ``var_turbulence`` [(m/s)^2] is extra white turbulence inside the wake
     ("0.1 for the turbulent in the wake area"), scaled by the wake shape. ``var_deficit`` [(m/s)^2] varies the
     intensity.
+    Scaled forms for far wakes: ``deficit_fraction`` (if set) replaces ``deficit`` by that fraction of the
+    episode's mean speed; ``meander_cutoff_diameters`` = k (if set) replaces ``meander_time`` by the
+    dynamic-wake-meandering low-pass cut-off f_c = U / (k D) (Larsen et al. 2008 use k = 2; the
+    ``turbulent-wake`` scenario k = 4), i.e. ``meander_time`` = 1 / (2 pi f_c).
     """
 
     model: str = "gaussian"
@@ -108,6 +112,8 @@ class Wake:
     var_turbulence: float = 0.1
     std_y: float = 0.0
     std_z: float = 0.0
+    deficit_fraction: float | None = None
+    meander_cutoff_diameters: float | None = None
 
     def __post_init__(self) -> None:
         _check_choice("wake model", self.model, WAKE_MODELS)
@@ -118,6 +124,10 @@ class Wake:
             _check_range(f"wake.{n}", getattr(self, n), 0.0, None, lo_open=True, unit="s")
         for n in ("var_distance", "var_angle", "var_width", "var_deficit", "var_turbulence", "std_y", "std_z"):
             _check_range(f"wake.{n}", getattr(self, n), 0.0, None)
+        if self.deficit_fraction is not None:
+            _check_range("wake.deficit_fraction", self.deficit_fraction, -1.0, 1.0)
+        if self.meander_cutoff_diameters is not None:
+            _check_range("wake.meander_cutoff_diameters", self.meander_cutoff_diameters, 0.0, 1e3, lo_open=True)
 
 
 @dataclass(frozen=True)

@@ -76,13 +76,16 @@ def realize(cfg: WindConfig, rng: np.random.Generator, *, duration: float, rotor
         yc = w.center_y + w.sweep_amplitude_y * np.sin(2 * np.pi * t / w.sweep_period_y)
         zc = w.center_z + w.sweep_amplitude_z * np.sin(2 * np.pi * t / w.sweep_period_z)
         tau = w.meander_time
+        if w.meander_cutoff_diameters is not None:  # DWM low-pass cut-off f_c = U / (k D)
+            tau = w.meander_cutoff_diameters * 2.0 * rotor_radius / (2.0 * np.pi * speed)
+        deficit0 = w.deficit if w.deficit_fraction is None else w.deficit_fraction * speed
         dist = np.hypot(yc, zc) + _ou(rng, n, WAKE_DT, tau, np.sqrt(w.var_distance))
         ang = np.arctan2(zc, yc) + _ou(rng, n, WAKE_DT, tau, np.sqrt(w.var_angle))
         yc = dist * np.cos(ang) + _ou(rng, n, WAKE_DT, tau, w.std_y)
         zc = dist * np.sin(ang) + _ou(rng, n, WAKE_DT, tau, w.std_z)
         width0 = np.sqrt(w.sigma2) if w.model == "gaussian" else w.radius
         width = np.maximum(width0 + _ou(rng, n, WAKE_DT, tau, np.sqrt(w.var_width)), 0.05 * width0)
-        deficit = w.deficit + _ou(rng, n, WAKE_DT, tau, np.sqrt(w.var_deficit))
+        deficit = deficit0 + _ou(rng, n, WAKE_DT, tau, np.sqrt(w.var_deficit))
         track = np.column_stack([yc, zc, width, deficit])
     white_std = white_hold = 0.0
     turb = ty = tz = None

@@ -1,0 +1,209 @@
+"""WindTurbineWake-v0: API conformance, determinism, baseline operation, vector env, bad input."""
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import wind_turbine_env  # noqa: F401  (registers the env)
+from wind_turbine_env.env import WindTurbineWakeEnv
+from wind_turbine_env.env_core import OBS_NAMES
+from wind_turbine_env.turbine import RPM
+
+SHORT = dict(episode_duration=30.0)
+
+
+def rollout(env, n, action=None, seed=0):
+    obs, info = env.reset(seed=seed)
+    out = [obs]
+    infos = [info]
+    a = np.zeros(env.action_space.shape, np.float32) if action is None else action
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs)
+        infos.append(info)
+        if term:
+            break
+    return np.array(out), infos
+
+
+def test_registered_with_time_limit():
+    env = gym.make("WindTurbineWake-v0", **SHORT)
+    assert env.spec.max_episode_steps == 24000
+    assert env.action_space == gym.spaces.Box(-1, 1, (3,), np.float32)
+    assert env.observation_space.shape == (len(OBS_NAMES),)
+    assert np.all(np.isfinite(env.observation_space.high))
+
+
+def test_checkers_pass_without_warnings():
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("WindTurbineWake-v0", **SHORT)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+        sb3_check(env, warn=True)
+
+
+def test_same_seed_same_episode_bit_for_bit():
+    a = WindTurbineWakeEnv(**SHORT)
+    b = WindTurbineWakeEnv(**SHORT)
+    act = np.array([0.3, -0.2, 0.1], np.float32)
+    oa, ia = rollout(a, 80, act, seed=3)
+    ob, ib = rollout(b, 80, act, seed=3)
+    assert np.array_equal(oa, ob)
+    assert all(np.array_equal(x["pitch"], y["pitch"]) and x["yaw_moment"] == y["yaw_moment"] for x, y in zip(ia, ib))
+    oc, _ = rollout(a, 80, act, seed=4)
+    assert not np.array_equal(oa, oc)
+
+
+def test_steady_15_holds_rated_speed_and_power():
+    env = WindTurbineWakeEnv(scenario="steady-15", **SHORT)
+    _, infos = rollout(env, 800)  # 20 s
+    om = np.array([i["rotor_speed"] for i in infos[400:]]) / RPM
+    pw = np.array([i["power"] for i in infos[400:]])
+    assert om.mean() == pytest.approx(20.463, rel=1e-3)
+    assert pw.mean() == pytest.approx(1.5e6, rel=2e-3)
+
+
+def test_info_and_reward_terms():
+    env = WindTurbineWakeEnv(reward_weights={"yaw_ref": 2e5, "pitch_rate": 0.5, "power": 3.0}, **SHORT)
+    env.reset(seed=1)
+    for _ in range(5):
+        obs, r, term, trunc, info = env.step(np.array([1.0, 0.0, -1.0], np.float32))
+    for k in ("time", "azimuth", "rotor_speed", "generator_speed", "power", "pitch", "pitch_rate",
+              "blade_deflection", "tower_deflection", "tip_clearance", "yaw_moment", "tilt_moment",
+              "root_flap_moment", "thrust", "hub_wind"):
+        assert k in info
+    t = info["reward_terms"]
+    assert t["yaw"] == pytest.approx(-(info["yaw_moment"] / 2e5) ** 2)
+    rate = np.asarray(info["pitch_rate"]) / env.params.pitch_rate_max
+    assert t["pitch_rate"] == pytest.approx(-0.5 * np.mean(rate**2))
+    assert t["power"] == pytest.approx(-3.0 * max(0.0, info["power_setpoint"] - info["power"]) / 1.5e6)
+    assert r == pytest.approx(sum(t.values()))
+    assert info["time"] == pytest.approx(5 * 0.025)
+    # ipc action: blade 1 demand = collective + 5 deg, blade 3 = collective - 5 deg
+    d = info["pitch_demand"]
+    assert np.rad2deg(d[0] - d[1]) == pytest.approx(5.0) and np.rad2deg(d[1] - d[2]) == pytest.approx(5.0)
+
+
+def test_full_mode_fast_controller_matches_builtin():
+    """The FAST controller run as an external policy in full mode reproduces the built-in one (within
+    the float32 resolution of the action)."""
+    from baselines.fast_pid import FastPIDFullPolicy
+
+    ipc = WindTurbineWakeEnv(**SHORT)
+    full = WindTurbineWakeEnv(control_mode="full", **SHORT)
+    pol = FastPIDFullPolicy(full)
+    _, ia = rollout(ipc, 400, seed=2)
+    obs, info = full.reset(seed=2)
+    pol.reset()
+    ib = [info]
+    for _ in range(400):
+        obs, r, term, trunc, info = full.step(pol.act(obs, info))
+        ib.append(info)
+    pa = np.array([i["pitch"] for i in ia])
+    pb = np.array([i["pitch"] for i in ib])
+    assert np.max(np.abs(pa - pb)) < 1e-5
+
+
+def test_overspeed_and_nonfinite_terminate():
+    env = WindTurbineWakeEnv(scenario="steady-15", control_mode="full", torque_control="action", **SHORT)
+    env.reset(seed=0)
+    a = np.array([-1, -1, -1, -1], np.float32)  # fine pitch, no generator torque: runaway
+    for _ in range(2000):
+        obs, r, term, trunc, info = env.step(a)
+        if term:
+            break
+    assert term and "rotor overspeed" in info["termination"] and not trunc
+    assert np.all(np.isfinite(obs))
+    env = WindTurbineWakeEnv(**SHORT)
+    env.reset(seed=0)
+    env.core.state.x[0, 0] = np.nan
+    obs, r, term, trunc, info = env.step(np.zeros(3, np.float32))
+    assert term and "non-finite state" in info["termination"] and "blade_defl1" in info["termination"]
+    assert np.all(np.isfinite(obs)) and np.isfinite(r)
+
+
+def test_reset_options():
+    env = WindTurbineWakeEnv(**SHORT)
+    _, info = env.reset(seed=0, options={"overrides": {"wind.mean.speed": 18.0}})
+    assert info["mean_wind"] == 18.0 and info["power_setpoint"] == pytest.approx(1.5e6, rel=1e-3)
+    _, info = env.reset(seed=0, options={"scenario": "steady-15", "wind_speed": 13.0, "azimuth": 0.5})
+    assert info["mean_wind"] == 13.0
+    with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['bogus'\]; valid"):
+        env.reset(seed=0, options={"bogus": 1})
+
+
+def test_render_rgb_array():
+    env = WindTurbineWakeEnv(render_mode="rgb_array", **SHORT)
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(env.action_space.sample())
+    img = env.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+    assert img.std() > 10  # not blank
+
+
+def test_vector_env_equals_single_envs():
+    venv = gym.make_vec("WindTurbineWake-v0", num_envs=3, max_episode_steps=60, **SHORT)
+    assert venv.num_envs == 3
+    obs, infos = venv.reset(seed=10)
+    acts = np.array([[0.2, 0.0, -0.1], [0.0, 0.0, 0.0], [-0.5, 0.5, 0.0]], np.float32)
+    vo, vr = [obs], []
+    for _ in range(60):
+        obs, rew, term, trunc, infos = venv.step(acts)
+        vo.append(obs)
+        vr.append(rew)
+    assert trunc.all() and not term.any()  # time limit applied in the vector env
+    for i in range(3):
+        env = WindTurbineWakeEnv(**SHORT)
+        o, _ = env.reset(seed=10 + i)
+        so, sr = [o], []
+        for _ in range(60):
+            o, r, *_ = env.step(acts[i])
+            so.append(o)
+            sr.append(r)
+        assert np.array_equal(np.array(so), np.array(vo)[:, i])
+        assert np.array_equal(np.array(sr), np.array(vr)[:, i])
+    # next step autoresets (NEXT_STEP mode): reset observation, zero reward, time back to 0
+    obs, rew, term, trunc, infos = venv.step(acts)
+    assert np.all(rew == 0.0) and not trunc.any()
+    assert np.allclose(infos["time"], 0.0)
+
+
+def test_bad_constructor_input():
+    with pytest.raises(ValueError, match=r"unknown control_mode 'x'; valid: \['ipc', 'full'\]"):
+        WindTurbineWakeEnv(control_mode="x")
+    with pytest.raises(ValueError, match=r"unknown torque_control 'y'"):
+        WindTurbineWakeEnv(torque_control="y")
+    with pytest.raises(ValueError, match=r"max_ipc_deg = 45 deg is outside the allowed range \(0, 30\]"):
+        WindTurbineWakeEnv(max_ipc_deg=45)
+    with pytest.raises(ValueError, match=r"unknown scenario 'nowhere'; valid"):
+        WindTurbineWakeEnv(scenario="nowhere")
+    with pytest.raises(ValueError, match=r"unknown reward weight\(s\) \['yaw'\]; valid"):
+        WindTurbineWakeEnv(reward_weights={"yaw": 1.0})
+    with pytest.raises(ValueError, match=r"yaw_ref = -1 N m is outside the allowed range"):
+        WindTurbineWakeEnv(reward_weights={"yaw_ref": -1})
+    with pytest.raises(ValueError, match=r"overspeed_limit_rpm = 10 rpm is outside the allowed range"):
+        WindTurbineWakeEnv(overspeed_limit_rpm=10)
+    with pytest.raises(ValueError, match=r"unknown render_mode 'human'"):
+        WindTurbineWakeEnv(render_mode="human")
+    with pytest.raises(ValueError, match=r"episode_duration = 0.5 s is outside the allowed range \[1, 7200\]"):
+        WindTurbineWakeEnv(episode_duration=0.5)
+    with pytest.raises(ValueError, match=r"num_envs = 0 must be an integer >= 1"):
+        gym.make_vec("WindTurbineWake-v0", num_envs=0)
+
+
+def test_bad_actions():
+    env = WindTurbineWakeEnv(**SHORT)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action must have shape \(3,\), got \(2,\)"):
+        env.step(np.zeros(2))
+    with pytest.raises(ValueError, match=r"action must be finite"):
+        env.step(np.array([np.nan, 0, 0]))
+    # out-of-box actions are clipped (Gymnasium convention, documented)
+    _, _, _, _, info = env.step(np.array([7.0, 0.0, 0.0]))
+    d = info["pitch_demand"]
+    assert np.rad2deg(d[0] - d[1]) == pytest.approx(5.0)

@@ -1,0 +1,174 @@
+"""The public model's baseline controllers, batched: FAST PitchCntrl_ACH and the ServoDyn torque law.
+
+These are the env's built-in collective controller (thesis fig. 16.1: beta = beta_col + beta_indi) and,
+wrapped as the ``fast-pid`` policy in :mod:`baselines`, the reference of every acceptance table.
+
+Pitch: Craig Hansen's PitchCntrl_ACH (OpenFAST ``modules/servodyn/src/PitchCntrl_ACH.f90``) with the
+WindPACT ``pitch.ipt`` (constants in the turbine's ``[pitch_controller]`` data section):
+
+.. math::
+
+    e = -(\\Omega_{set} - \\Omega)\\ \\text{[rpm]},\\quad GS = a\\,\\mathrm{sat}(\\theta_1, \\theta_a, \\theta_b)^{p},
+    \\quad u_1 = GS\\,e,\\quad u_2 = GS\\,k_{aw}\\,AW
+
+    \\theta_I = \\frac{2.22}{s}(u_1 - u_2),\\quad \\theta_P = \\frac{5.14 + 0.08 s}{1 + 0.02 s} u_1,\\quad
+    \\theta_d = \\mathrm{sat}(\\theta_I + \\theta_P, 2.6^\\circ, 90^\\circ),\\quad AW = \\theta_I + \\theta_P - \\theta_d
+
+sampled every 25 ms, each transfer function integrated over the sample with classical RK4 on its
+controllable canonical state (as TFSISO does; for these first-order functions RK4 with the input held is
+the closed form ``x+ = R x + (1 - R) (b/a) u`` with ``R`` the RK4 polynomial of ``-a h``).
+
+Deviations from FAST, all at start-up or for IPC, none in the steady loop:
+
+- FAST starts the controller at ``TPCOn`` with TFINIT's state and ramps GS from 0 to 1 over 5 s to get
+  through the start-up transient. Our runs start trimmed, so the controller starts *bumpless* instead:
+  the lead-lag at its steady state for the initial error, the integrator at the initial pitch minus the
+  proportional output. (TFINIT for the pure integrator sets ``x = -2.22 u / 0.001``, an artefact that only
+  vanishes when u = 0.)
+- The gain schedule uses the mean of the three measured pitch angles (= blade 1 for collective pitch);
+  with individual pitch offsets blade 1 alone would modulate the schedule at 1P.
+
+Torque: ServoDyn VSContrl = 1 ("simple variable speed") with VS_SlPc below threshold: ``T = K n^2``
+below the rated generator speed (n in rpm, K = 0.002585 N m/rpm^2), rated torque 8376.58 N m at and
+above it (reference README sec. 3). Evaluated at the control rate from the measured generator speed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .turbine import RPM, TurbineParams, _read_toml
+
+
+@dataclass(frozen=True)
+class FastPitchParams:
+    """PitchCntrl_ACH constants in SI (rad, rad/s, s) plus the transfer functions in FAST's own units
+    (deg per rpm), exactly as in ``pitch.ipt``."""
+
+    speed_setpoint: float        # [rad/s] LSS
+    error_gain: float            # CNST(1) [-]
+    antiwindup_gain: float       # CNST(3) [-]
+    pitch_min: float             # [rad]
+    pitch_max: float             # [rad]
+    sample_time: float           # [s]
+    schedule_pitch_start: float  # [rad]
+    schedule_pitch_end: float    # [rad]
+    schedule_coefficient: float  # [-]
+    schedule_exponent: float     # [-]
+    integral_gain: float         # [deg/(rpm s)]
+    proportional_num: tuple[float, float]  # ascending powers of s [deg/rpm]
+    proportional_den: tuple[float, float]
+
+    @classmethod
+    def from_turbine(cls, name: str = "windpact-1.5mw") -> "FastPitchParams":
+        cfg, _ = _read_toml(name)
+        if "pitch_controller" not in cfg:
+            raise ValueError(f"turbine parameter set {name!r} has no [pitch_controller] section")
+        c = cfg["pitch_controller"]
+        return cls(
+            speed_setpoint=c["speed_setpoint_rpm"] * RPM, error_gain=c["error_gain"],
+            antiwindup_gain=c["antiwindup_gain"], pitch_min=np.deg2rad(c["pitch_min_deg"]),
+            pitch_max=np.deg2rad(c["pitch_max_deg"]), sample_time=c["sample_time"],
+            schedule_pitch_start=c["schedule_pitch_start"], schedule_pitch_end=c["schedule_pitch_end"],
+            schedule_coefficient=c["schedule_coefficient"], schedule_exponent=c["schedule_exponent"],
+            integral_gain=c["integral_gain"], proportional_num=tuple(c["proportional_num"]),
+            proportional_den=tuple(c["proportional_den"]))
+
+    def gain_schedule(self, pitch: np.ndarray | float) -> np.ndarray:
+        """GS = a sat(theta, theta_a, theta_b)^p (PitchCntrl_ACH CTRL4)."""
+        x = np.clip(pitch, self.schedule_pitch_start, self.schedule_pitch_end)
+        return self.schedule_coefficient * x ** self.schedule_exponent
+
+
+def _rk4_factor(z: float) -> float:
+    """RK4 amplification of x' = lambda x over one step, z = lambda h."""
+    return 1.0 + z + z * z / 2.0 + z ** 3 / 6.0 + z ** 4 / 24.0
+
+
+class FastPitchController:
+    """Batched PitchCntrl_ACH: ``B`` independent controllers advanced together (no allocation per call).
+
+    Parameters
+    ----------
+    params : FastPitchParams
+    batch : int
+        number of turbines B.
+    """
+
+    def __init__(self, params: FastPitchParams, batch: int):
+        if batch < 1:
+            raise ValueError(f"batch = {batch} must be >= 1")
+        self.params = params
+        self.batch = batch
+        h = params.sample_time
+        b0, b1 = params.proportional_num  # (b0 + b1 s) / (a0 + a1 s)
+        a0, a1 = params.proportional_den
+        if a1 == 0.0:
+            raise ValueError("proportional_den: the coefficient of s must not be zero (FAST needs a proper TF)")
+        # controllable canonical form of TF2 as TFSISO builds it: x' = -a x + b u, y = x + d u
+        self._d = b1 / a1
+        self._a = a0 / a1
+        self._b = b0 / a1 - self._a * self._d
+        self._r = _rk4_factor(-self._a * h)
+        self._g = (1.0 - self._r) * self._b / self._a if self._a != 0.0 else self._b * h
+        self._ki_h = params.integral_gain * h  # TF1 = k/s: RK4 is exact for a held input
+        self.x_int = np.zeros(batch)    # TF1 state = integral pitch demand [deg]
+        self.x_lead = np.zeros(batch)   # TF2 state [deg]
+        self.windup = np.zeros(batch)   # AW [deg]
+        self.demand = np.zeros(batch)   # last saturated demand [rad]
+        self._u1 = np.zeros(batch)
+        self._tmp = np.zeros(batch)
+
+    @property
+    def proportional_dc_gain(self) -> float:
+        """Steady gain of TF2 [deg/rpm] (5.14 for pitch.ipt)."""
+        return self._d + self._b / self._a
+
+    def reset(self, pitch: np.ndarray | float, rotor_speed: np.ndarray | float, index=None) -> None:
+        """Bumpless start at the measured collective ``pitch`` [rad] and ``rotor_speed`` [rad/s] (see the
+        module notes), for all turbines or the ones in ``index``."""
+        sl = np.arange(self.batch) if index is None else np.asarray(index, int).reshape(-1)
+        p = self.params
+        pitch = np.broadcast_to(np.asarray(pitch, float), sl.shape)
+        om = np.broadcast_to(np.asarray(rotor_speed, float), sl.shape)
+        u1 = p.gain_schedule(pitch) * p.error_gain * (p.speed_setpoint - om) / RPM
+        self.x_lead[sl] = self._b / self._a * u1 if self._a != 0.0 else 0.0
+        self.x_int[sl] = np.rad2deg(pitch) - self.proportional_dc_gain * u1
+        self.windup[sl] = 0.0
+        self.demand[sl] = pitch
+
+    def update(self, rotor_speed: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+        """One sample: measured LSS ``rotor_speed`` (B,) [rad/s] and collective ``pitch`` (B,) [rad] for
+        the schedule. Returns the saturated collective demand (B,) [rad] (an internal buffer)."""
+        p = self.params
+        u1, tmp = self._u1, self._tmp
+        np.clip(pitch, p.schedule_pitch_start, p.schedule_pitch_end, out=tmp)
+        np.power(tmp, p.schedule_exponent, out=tmp)
+        tmp *= p.schedule_coefficient                       # GS
+        np.subtract(rotor_speed, p.speed_setpoint, out=u1)  # -(set - Omega) [rad/s]
+        u1 *= -p.error_gain / RPM                           # CNST(1) (CNST(2) - Omega) in rpm
+        u1 *= tmp                                           # u1 = GS e
+        tmp *= p.antiwindup_gain
+        tmp *= self.windup                                  # u2 = GS k_aw AW
+        np.subtract(u1, tmp, out=tmp)
+        tmp *= self._ki_h
+        self.x_int += tmp                                   # TF1: PHI0 = x after the step
+        self.x_lead *= self._r
+        np.multiply(u1, self._g, out=tmp)
+        self.x_lead += tmp                                  # TF2 state after the RK4 step
+        np.multiply(u1, self._d, out=tmp)
+        tmp += self.x_lead
+        tmp += self.x_int                                   # PHI1 = PHI0 + TF2 output [deg]
+        np.clip(tmp, np.rad2deg(p.pitch_min), np.rad2deg(p.pitch_max), out=self.demand)
+        np.subtract(tmp, self.demand, out=self.windup)      # AW = PHI1 - PHI2 [deg]
+        np.deg2rad(self.demand, out=self.demand)
+        return self.demand
+
+
+def servodyn_torque(generator_speed: np.ndarray | float, params: TurbineParams) -> np.ndarray:
+    """ServoDyn VSContrl = 1 torque law [N m HSS] from the generator speed [rad/s HSS]:
+    ``K w^2`` below rated generator speed, rated torque at and above it."""
+    w = np.asarray(generator_speed, float)
+    return np.where(w >= params.rated_generator_speed, params.rated_generator_torque,
+                    params.region2_torque_constant * w * w)

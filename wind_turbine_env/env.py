@@ -1,0 +1,182 @@
+"""``WindTurbineWake-v0``: individual pitch control of the WindPACT 1.5 MW turbine in a moving wake."""
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .env_core import OBS_BOUND, OBS_NAMES, RewardWeights, TurbineBatch, _OBS_SPEC
+from .simulator import SimConfig
+
+
+def _obs_table() -> str:
+    rows = []
+    for i, (name, unit, off, scale) in enumerate(_OBS_SPEC):
+        off_s = off if isinstance(off, str) else f"{off:g}"
+        sc_s = scale if isinstance(scale, str) else f"{scale:.4g}"
+        rows.append(f"    | {i:2d} | {name:14s} | {unit:6s} | {off_s:11s} | {sc_s:17s} |")
+    return "\n".join(rows)
+
+
+class WindTurbineWakeEnv(gym.Env):
+    """
+    ## Description
+
+    The WindPACT 1.5 MW turbine (public OpenFAST model data) in a wind field with shear, tower shadow,
+    turbulence and a moving Gaussian wake (Pedersen and Norby 2012, ch. 4), simulated with blade-element
+    momentum aerodynamics, flapping blades, tower fore-aft, a two-mass drivetrain, pitch actuators and
+    generator at 1 ms; the agent acts every 25 ms (40 Hz). The task: take the wake-induced rotor yaw
+    moment away with individual pitch, without losing energy or wearing the pitch system.
+
+    ## Action Space
+
+    ``Box(-1, 1, (3,), float32)`` (``(4,)`` with ``torque_control="action"``). Actions outside [-1, 1] are
+    clipped to the box, as Gymnasium's continuous-control envs do; NaN is an error.
+
+    - ``control_mode="ipc"`` (default): ``a_i`` is an individual pitch offset ``a_i * max_ipc_deg`` added to
+      the collective demand of the built-in FAST PitchCntrl_ACH baseline (thesis fig. 16.1:
+      beta_i = beta_col + beta_indi,i). The actuator then applies its position (2.6-90 deg) and rate
+      (10 deg/s) limits and its 0.2 s lag.
+    - ``control_mode="full"``: ``a_i`` maps affinely onto the absolute pitch reference [2.6, 90] deg of blade
+      i; no built-in pitch controller runs.
+    - ``torque_control="law"`` (default): the ServoDyn generator torque law runs. ``"action"``: a 4th action
+      entry maps onto the generator torque reference [0, generator_torque_max].
+
+    ## Observation Space
+
+    ``Box(-10, 10, (17,), float32)``: obs_k = (value_k - offset_k) / scale_k, clipped to +-10 (a bound,
+    reached only far outside normal operation). Moments are those of the rotor at the hub (yaw about the
+    vertical, tilt about the lateral axis, flap at the blade roots); azimuth 0 = blade 1 up.
+
+    | idx | quantity       | unit   | offset      | scale             |
+    |-----|----------------|--------|-------------|-------------------|
+{obs_table}
+
+    ## Rewards
+
+    ``r = -(M_yaw / yaw_ref)^2 - w_rate * mean_i (dbeta_i/dt / rate_max)^2 - w_power * max(0, P_set - P) / P_rated``
+    with ``P_set`` the trimmed electrical power at the episode's mean wind (rated power above rated wind).
+    Defaults: yaw_ref = 500 kN m, w_rate = 0.1, w_power = 10. Each term is in ``info["reward_terms"]``.
+
+    ## Starting State
+
+    Trimmed at the episode's mean wind (rotor speed, pitch, generator torque, static blade and tower
+    deflections), with a uniformly random rotor azimuth; wind drawn once per episode. All randomness comes
+    from ``self.np_random``: same seed, same episode, bit for bit.
+
+    ## Episode End
+
+    Termination (physical ends only, named in ``info["termination"]``): rotor overspeed above
+    ``overspeed_limit_rpm`` (default 1.3 x rated = 26.6 rpm), tower strike (tip-tower clearance <= 0), a
+    non-finite state. Truncation: the time limit, 600 s = 24 000 steps by default (``max_episode_steps`` at
+    registration; the raw env never truncates). Past ``episode_duration`` the turbulence repeats and the
+    wake stays where it ended.
+
+    ## Arguments
+
+    | argument | default | meaning |
+    |---|---|---|
+    | ``render_mode`` | None | ``"rgb_array"``: rotor plane, blades, wake centre and a yaw-moment strip |
+    | ``scenario`` | ``"thesis-acceptance"`` | a name of :data:`wind_turbine_env.scenarios.SCENARIOS`, a mapping or a TOML path |
+    | ``scenario_overrides`` | None | dotted keys, e.g. ``{{"wind.mean.speed": 18}}`` |
+    | ``control_mode`` | ``"ipc"`` | ``"ipc"`` or ``"full"`` |
+    | ``torque_control`` | ``"law"`` | ``"law"`` or ``"action"`` |
+    | ``max_ipc_deg`` | 5.0 | scale of an ipc action [deg] |
+    | ``episode_duration`` | 600.0 | length of each wind realisation [s] |
+    | ``reward_weights`` | None | ``{{"yaw_ref": 5e5, "pitch_rate": 0.1, "power": 10.0}}`` |
+    | ``overspeed_limit_rpm`` | None | termination limit (1.3 x rated) |
+    | ``aero``, ``dt`` | ``"bem"``, 0.001 | aerodynamic model and physics step [s] |
+
+    ``gym.make("WindTurbineWake-v0", scenario="turbulent-wake", max_episode_steps=4000)``;
+    ``gym.make_vec("WindTurbineWake-v0", num_envs=16)`` steps 16 turbines in one batched kernel call.
+
+    ## Version History
+
+    - v0: first release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
+
+    def __init__(self, render_mode: str | None = None, *, scenario: str | Mapping[str, Any] = "thesis-acceptance",
+                 scenario_overrides: Mapping[str, Any] | None = None, control_mode: str = "ipc",
+                 torque_control: str = "law", max_ipc_deg: float = 5.0, episode_duration: float = 600.0,
+                 reward_weights: RewardWeights | Mapping[str, float] | None = None,
+                 overspeed_limit_rpm: float | None = None, aero: str = "bem", dt: float = 0.001,
+                 sim_config: SimConfig | None = None):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self.core = TurbineBatch(1, scenario=scenario, scenario_overrides=scenario_overrides,
+                                 control_mode=control_mode, torque_control=torque_control, max_ipc_deg=max_ipc_deg,
+                                 episode_duration=episode_duration, reward_weights=reward_weights,
+                                 overspeed_limit_rpm=overspeed_limit_rpm, sim_config=sim_config, aero=aero, dt=dt)
+        self.action_space = spaces.Box(-1.0, 1.0, (self.core.n_action,), np.float32)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (len(OBS_NAMES),), np.float32)
+        self._action = np.zeros((1, self.core.n_action))
+        self._history: list[float] = []
+
+    # convenient read-only views for policies
+    @property
+    def params(self):
+        return self.core.params
+
+    @property
+    def control_dt(self) -> float:
+        return self.core.control_dt
+
+    @property
+    def control_mode(self) -> str:
+        return self.core.control_mode
+
+    @property
+    def scenario(self):
+        return self.core.scenario
+
+    def pitch_to_action(self, pitch):
+        return self.core.pitch_to_action(pitch)
+
+    def torque_to_action(self, torque):
+        return self.core.torque_to_action(torque)
+
+    def offset_to_action(self, offset):
+        return self.core.offset_to_action(offset)
+
+    def _info(self, terms=None) -> dict[str, Any]:
+        raw = self.core.info()
+        info: dict[str, Any] = {k: (float(v[0]) if v.ndim == 1 else v[0]) for k, v in raw.items()}
+        if terms is not None:
+            info["reward_terms"] = {k: float(v[0]) for k, v in terms.items()}
+        return info
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.core.reset(np.array([0]), [self.np_random], options)
+        self._history = []
+        return self.core.observation()[0], self._info()
+
+    def step(self, action):
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != (self.core.n_action,):
+            raise ValueError(f"action must have shape ({self.core.n_action},), got {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        np.clip(a, -1.0, 1.0, out=self._action[0])
+        self.core.commands(self._action)
+        terminated = bool(self.core.advance()[0])
+        reward, terms = self.core.reward()
+        info = self._info(terms)
+        if terminated:
+            info["termination"] = str(self.core.end[0])
+        if self.render_mode is not None:
+            self._history.append(info["yaw_moment"])
+            self._history = self._history[-400:]
+        return self.core.observation()[0], float(reward[0]), terminated, False, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from .render import render_rotor  # matplotlib only when drawing
+        return render_rotor(self.core, 0, self._history)
+WindTurbineWakeEnv.__doc__ = WindTurbineWakeEnv.__doc__.format(obs_table=_obs_table())

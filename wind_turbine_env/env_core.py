@@ -1,0 +1,295 @@
+"""Batched env logic shared by :class:`WindTurbineWakeEnv` (B = 1) and its vector env (B = num_envs).
+
+It owns the simulator, the built-in FAST controllers and the per-turbine episode bookkeeping, and turns
+the kernel outputs into observations, rewards and info, all with a leading batch axis. The Gymnasium
+classes only hold one of these and map the API.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from .controller import FastPitchController, FastPitchParams, servodyn_torque
+from .scenarios import Scenario, get_scenario
+from .simulator import OUTPUT_INDEX as O, NonFiniteStateError, SimConfig, Simulator
+from .trim import trim
+from .turbine import RPM, load_turbine
+from .wind.realization import realize
+
+CONTROL_MODES = ("ipc", "full")
+TORQUE_CONTROLS = ("law", "action")
+
+# Observation layout: (name, unit, offset, scale); obs = (value - offset) / scale, clipped to +-OBS_BOUND.
+# Offsets/scales in SI; "rated" entries are filled from the turbine at construction.
+OBS_BOUND = 10.0
+_OBS_SPEC = (
+    ("rotor_speed", "rad/s", "rated_speed", "0.1 rated_speed"),
+    ("power", "W", "rated_power", "0.1 rated_power"),
+    ("pitch1", "rad", 0.0, np.deg2rad(20.0)),
+    ("pitch2", "rad", 0.0, np.deg2rad(20.0)),
+    ("pitch3", "rad", 0.0, np.deg2rad(20.0)),
+    ("flap_moment1", "N m", 0.0, 1.0e6),
+    ("flap_moment2", "N m", 0.0, 1.0e6),
+    ("flap_moment3", "N m", 0.0, 1.0e6),
+    ("sin_azimuth", "-", 0.0, 1.0),
+    ("cos_azimuth", "-", 0.0, 1.0),
+    ("yaw_moment", "N m", 0.0, 5.0e5),
+    ("tilt_moment", "N m", 0.0, 5.0e5),
+    ("tower_acc", "m/s^2", 0.0, 1.0),
+    ("hub_wind", "m/s", 0.0, 10.0),
+    ("prev_action1", "-", 0.0, 1.0),
+    ("prev_action2", "-", 0.0, 1.0),
+    ("prev_action3", "-", 0.0, 1.0),
+)
+OBS_NAMES = tuple(s[0] for s in _OBS_SPEC)
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Reward r = -(M_yaw / yaw_ref)^2 - pitch_rate * mean_i (rate_i / rate_max)^2
+    - power * max(0, P_set - P) / P_rated.  ``yaw_ref`` [N m]."""
+
+    yaw_ref: float = 5.0e5
+    pitch_rate: float = 0.1
+    power: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.yaw_ref) and self.yaw_ref > 0):
+            raise ValueError(f"yaw_ref = {self.yaw_ref} N m is outside the allowed range (0, inf)")
+        for n in ("pitch_rate", "power"):
+            v = getattr(self, n)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"reward weight {n} = {v} is outside the allowed range [0, inf)")
+
+
+class TurbineBatch:
+    """B turbines of one scenario, stepped together at the control rate.
+
+    See :class:`wind_turbine_env.env.WindTurbineWakeEnv` for the meaning of every argument.
+    """
+
+    def __init__(self, batch: int, *, scenario: str | Mapping[str, Any] = "thesis-acceptance",
+                 scenario_overrides: Mapping[str, Any] | None = None, control_mode: str = "ipc",
+                 torque_control: str = "law", max_ipc_deg: float = 5.0, episode_duration: float = 600.0,
+                 reward_weights: RewardWeights | Mapping[str, float] | None = None,
+                 overspeed_limit_rpm: float | None = None, sim_config: SimConfig | None = None,
+                 aero: str = "bem", dt: float = 0.001):
+        if control_mode not in CONTROL_MODES:
+            raise ValueError(f"unknown control_mode {control_mode!r}; valid: {list(CONTROL_MODES)}")
+        if torque_control not in TORQUE_CONTROLS:
+            raise ValueError(f"unknown torque_control {torque_control!r}; valid: {list(TORQUE_CONTROLS)}")
+        if not (np.isfinite(max_ipc_deg) and 0.0 < max_ipc_deg <= 30.0):
+            raise ValueError(f"max_ipc_deg = {max_ipc_deg} deg is outside the allowed range (0, 30]")
+        if not (np.isfinite(episode_duration) and 1.0 <= episode_duration <= 7200.0):
+            raise ValueError(f"episode_duration = {episode_duration} s is outside the allowed range [1, 7200]")
+        self.scenario: Scenario = get_scenario(scenario, scenario_overrides)
+        self.params = p = load_turbine(self.scenario.turbine)
+        self.config = sim_config or SimConfig(aero=aero, dt=dt)
+        self.control_dt = self.config.control_dt
+        self.control_mode, self.torque_control = control_mode, torque_control
+        self.max_ipc = np.deg2rad(max_ipc_deg)
+        self.episode_duration = float(episode_duration)
+        if reward_weights is None:
+            reward_weights = RewardWeights()
+        elif isinstance(reward_weights, Mapping):
+            valid = list(RewardWeights.__dataclass_fields__)
+            bad = set(reward_weights) - set(valid)
+            if bad:
+                raise ValueError(f"unknown reward weight(s) {sorted(bad)}; valid: {valid}")
+            reward_weights = RewardWeights(**reward_weights)
+        self.weights = reward_weights
+        rated_rpm = p.rated_rotor_speed / RPM
+        lim = 1.3 * rated_rpm if overspeed_limit_rpm is None else float(overspeed_limit_rpm)
+        if not (np.isfinite(lim) and rated_rpm < lim <= 3 * rated_rpm):
+            raise ValueError(f"overspeed_limit_rpm = {overspeed_limit_rpm} rpm is outside the allowed range "
+                             f"({rated_rpm:.3f}, {3 * rated_rpm:.3f}]")
+        self.overspeed_limit = lim * RPM
+        self.batch = batch
+        self.n_action = 3 + (torque_control == "action")
+        self.pitch_params = FastPitchParams.from_turbine(self.scenario.turbine)
+        self.pitch_ctrl = FastPitchController(self.pitch_params, batch)
+        # observation normalisation
+        rated = {"rated_speed": p.rated_rotor_speed, "rated_power": p.rated_power}
+        self.obs_offset = np.array([rated.get(o, o) if isinstance(o, str) else o for _, _, o, _ in _OBS_SPEC])
+        self.obs_scale = np.array([0.1 * rated[s.split()[1]] if isinstance(s, str) else s for *_, s in _OBS_SPEC])
+        self._obs_cols = np.array([O[n] if n in O else -1 for n in OBS_NAMES])
+        self._trims: dict[tuple, Any] = {}
+        self.sim: Simulator | None = None
+        self.state = None
+        # per-turbine episode data
+        self.power_set = np.full(batch, p.rated_power)
+        self.prev_action = np.zeros((batch, 3))
+        self.pitch_ref = np.zeros((batch, 3))
+        self.torque_ref = np.zeros(batch)
+        self.out = np.zeros((batch, len(O)))
+        self.mean_speed = np.zeros(batch)
+        self.steps = np.zeros(batch, np.int64)
+
+    # ----------------------------------------------------------------------------------------- set-up
+    def _trim(self, speed: float, shear: float | None):
+        key = (round(speed, 9), shear)
+        if key not in self._trims:
+            self._trims[key] = trim(self.params, speed, config=self.config, shear=shear)
+        return self._trims[key]
+
+    def _episode_wind(self, rng: np.random.Generator, options: Mapping[str, Any] | None):
+        sc = self.scenario
+        if options:
+            valid = ("scenario", "overrides", "wind_speed", "azimuth")
+            bad = set(options) - set(valid)
+            if bad:
+                raise ValueError(f"unknown reset option(s) {sorted(bad)}; valid: {list(valid)}")
+            if "scenario" in options or "overrides" in options:
+                sc = get_scenario(options.get("scenario", sc.mapping | {"name": sc.name}), options.get("overrides"))
+                if sc.turbine != self.scenario.turbine:
+                    raise ValueError(f"reset option scenario uses turbine {sc.turbine!r}; this env was built for "
+                                     f"{self.scenario.turbine!r}")
+        if options and options.get("wind_speed") is not None:
+            wc = sc.wind_at(options["wind_speed"])
+        elif len(sc.mean_speeds) > 1:
+            wc = sc.wind_at(sc.mean_speeds[int(rng.integers(len(sc.mean_speeds)))])
+        else:
+            wc = sc.wind
+        w = realize(wc, rng, duration=self.episode_duration + 2.0, rotor_radius=self.params.tip_radius,
+                    hub_height=self.params.hub_height)
+        return w
+
+    def reset(self, index: np.ndarray, rngs: list[np.random.Generator], options=None) -> None:
+        """Start new episodes for the turbines in ``index`` (each with its own generator)."""
+        p = self.params
+        winds = [self._episode_wind(rng, options) for rng in rngs]
+        if self.sim is None:
+            if len(index) != self.batch:
+                raise RuntimeError("the first reset must reset every turbine")
+            self.sim = Simulator(p, self.config, winds)
+            self.state = self.sim.new_state(rotor_speed=p.rated_rotor_speed, pitch=p.pitch_min, gen_torque=0.0)
+        else:
+            for i, w in zip(index, winds):
+                self.sim.set_wind(int(i), w)
+        for i, w, rng in zip(index, winds, rngs):
+            shear = w.shear_exponent if w.shear_code else None
+            op = self._trim(w.mean_speed, shear)
+            az = (options or {}).get("azimuth")
+            az = float(rng.uniform(0.0, 2 * np.pi)) if az is None else float(az)
+            one = self.sim.new_state(rotor_speed=op.rotor_speed, pitch=op.pitch, gen_torque=op.gen_torque,
+                                     azimuth=az, blade_defl=op.blade_defl, tower_defl=op.tower_defl)
+            for f in ("x", "pitch", "gen_torque", "bem_phi", "bem_deriv", "time", "energy"):
+                getattr(self.state, f)[i] = getattr(one, f)[i]
+            self.power_set[i] = op.power
+            self.mean_speed[i] = w.mean_speed
+            self.pitch_ref[i] = op.pitch
+            self.torque_ref[i] = op.gen_torque
+            self.prev_action[i] = 0.0
+            self.steps[i] = 0
+        # First observation: the signals of one control period from a copy of the trimmed state with the
+        # trim commands (the episode itself starts at the trimmed state, t = 0).
+        probe = self.state.copy()
+        out = self.sim.step(probe, self.pitch_ref, self.torque_ref)
+        self.out[index] = out[index]
+        self.out[index, O["time"]] = 0.0
+        # the built-in controller starts bumpless from these first measurements (as an external one would)
+        pit = self.out[index][:, [O["pitch1"], O["pitch2"], O["pitch3"]]].mean(1)
+        self.pitch_ctrl.reset(pit, self.out[index, O["rotor_speed"]], index=index)
+
+    # ------------------------------------------------------------------------------------------- step
+    def commands(self, action: np.ndarray) -> None:
+        """Pitch and torque references for the coming period from ``action`` (B, n_action) in [-1, 1]."""
+        p = self.params
+        a = action
+        if self.control_mode == "ipc":
+            np.multiply(a[:, :3], self.max_ipc, out=self.pitch_ref)
+            self.pitch_ref += self.pitch_ctrl.demand[:, None]
+        else:
+            self.pitch_ref[:] = p.pitch_min + 0.5 * (a[:, :3] + 1.0) * (p.pitch_max - p.pitch_min)
+        if self.torque_control == "law":
+            self.torque_ref[:] = servodyn_torque(self.out[:, O["generator_speed"]], p)
+        else:
+            self.torque_ref[:] = 0.5 * (a[:, 3] + 1.0) * p.generator_torque_max
+        self.prev_action[:] = a[:, :3]
+
+    def advance(self) -> np.ndarray:
+        """One control period; returns per-turbine status strings index (0 = running) in ``self.end``."""
+        self.end = np.zeros(self.batch, dtype=object)
+        try:
+            out = self.sim.step(self.state, self.pitch_ref, self.torque_ref)
+            self.out[:] = out
+        except NonFiniteStateError as e:  # rare: find every bad turbine, keep the others' outputs
+            self.out[:] = self.sim._out
+            for i in np.flatnonzero(self.sim._status):
+                self.end[i] = f"non-finite state ({e})" if len(self.end) == 1 else f"non-finite state in turbine {i}"
+            self.out[~np.isfinite(self.out)] = 0.0
+        self.steps += 1
+        om = self.out[:, O["rotor_speed"]]
+        for i in np.flatnonzero(om > self.overspeed_limit):
+            if not self.end[i]:
+                self.end[i] = (f"rotor overspeed: {om[i] / RPM:.2f} rpm above the limit "
+                               f"{self.overspeed_limit / RPM:.2f} rpm")
+        clr = self.out[:, O["tip_clearance"]]
+        for i in np.flatnonzero(clr <= 0.0):
+            if not self.end[i]:
+                self.end[i] = f"tower strike: tip-tower clearance {clr[i]:.3f} m <= 0"
+        if self.control_mode == "ipc":
+            pit = self.out[:, [O["pitch1"], O["pitch2"], O["pitch3"]]].mean(1)
+            self.pitch_ctrl.update(om, pit)
+        self.terminated = np.array([bool(e) for e in self.end])
+        return self.terminated
+
+    def observation(self) -> np.ndarray:
+        """Normalised observations (B, n_obs) float32, clipped to +-OBS_BOUND (documented)."""
+        raw = np.empty((self.batch, len(OBS_NAMES)))
+        cols = self._obs_cols
+        have = cols >= 0
+        raw[:, have] = self.out[:, cols[have]]
+        az = self.out[:, O["azimuth"]]
+        raw[:, OBS_NAMES.index("sin_azimuth")] = np.sin(az)
+        raw[:, OBS_NAMES.index("cos_azimuth")] = np.cos(az)
+        k = OBS_NAMES.index("prev_action1")
+        raw[:, k:k + 3] = self.prev_action
+        obs = (raw - self.obs_offset) / self.obs_scale
+        np.nan_to_num(obs, copy=False, nan=0.0)
+        return np.clip(obs, -OBS_BOUND, OBS_BOUND).astype(np.float32)
+
+    def reward(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        w, p, o = self.weights, self.params, self.out
+        yaw = -(o[:, O["yaw_moment"]] / w.yaw_ref) ** 2
+        rates = o[:, [O["pitch_rate1"], O["pitch_rate2"], O["pitch_rate3"]]] / p.pitch_rate_max
+        rate = -w.pitch_rate * np.mean(rates * rates, axis=1)
+        power = -w.power * np.maximum(0.0, self.power_set - o[:, O["power"]]) / p.rated_power
+        terms = {"yaw": yaw, "pitch_rate": rate, "power": power}
+        return yaw + rate + power, terms
+
+    def info(self) -> dict[str, np.ndarray]:
+        """Physical signals of the step (SI), batched."""
+        o = self.out
+        c = lambda *names: o[:, [O[n] for n in names]].copy()  # noqa: E731
+        return {
+            "time": o[:, O["time"]].copy(), "azimuth": o[:, O["azimuth"]].copy(),
+            "rotor_speed": o[:, O["rotor_speed"]].copy(), "generator_speed": o[:, O["generator_speed"]].copy(),
+            "generator_torque": o[:, O["generator_torque"]].copy(), "power": o[:, O["power"]].copy(),
+            "pitch": c("pitch1", "pitch2", "pitch3"), "pitch_rate": c("pitch_rate1", "pitch_rate2", "pitch_rate3"),
+            "pitch_demand": self.pitch_ref.copy(),
+            "blade_deflection": c("blade_defl1", "blade_defl2", "blade_defl3"),
+            "tower_deflection": o[:, O["tower_defl"]].copy(), "tower_acceleration": o[:, O["tower_acc"]].copy(),
+            "tip_clearance": o[:, O["tip_clearance"]].copy(), "yaw_moment": o[:, O["yaw_moment"]].copy(),
+            "tilt_moment": o[:, O["tilt_moment"]].copy(),
+            "root_flap_moment": c("flap_moment1", "flap_moment2", "flap_moment3"),
+            "thrust": o[:, O["thrust"]].copy(), "hub_wind": o[:, O["hub_wind"]].copy(),
+            "wake_y": o[:, O["wake_y"]].copy(), "wake_z": o[:, O["wake_z"]].copy(),
+            "power_setpoint": self.power_set.copy(), "mean_wind": self.mean_speed.copy(),
+        }
+
+    # ------------------------------------------------------------------------------- action helpers
+    def pitch_to_action(self, pitch) -> np.ndarray:
+        """Absolute pitch [rad] -> action in ``full`` mode (inverse of the affine map)."""
+        p = self.params
+        return np.asarray(2.0 * (np.asarray(pitch) - p.pitch_min) / (p.pitch_max - p.pitch_min) - 1.0, np.float32)
+
+    def torque_to_action(self, torque) -> np.ndarray:
+        """Generator torque [N m HSS] -> action entry (torque_control = "action")."""
+        return np.asarray(2.0 * np.asarray(torque) / self.params.generator_torque_max - 1.0, np.float32)
+
+    def offset_to_action(self, offset) -> np.ndarray:
+        """Individual pitch offset [rad] -> action in ``ipc`` mode."""
+        return np.asarray(np.asarray(offset) / self.max_ipc, np.float32)

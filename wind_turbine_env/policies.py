@@ -1,0 +1,84 @@
+"""One protocol for everything that acts on the env, and a registry to find policies by name.
+
+A policy is built from the env, ``policy = factory(env, **options)``, then ``policy.reset(seed=None)`` at
+every episode start and ``action = policy.act(observation, info)`` at every step (``info`` is the dict the
+env returned with that observation: physical signals in SI). ``policy.control_mode`` ("ipc" or "full")
+and ``policy.torque_control`` ("law" or "action") say how the env must be built for it; the evaluation
+CLI builds it so.
+
+Policies live outside the env package (``baselines``, ``agents``, third-party packages). They are
+registered with :func:`register_policy` or through the entry-point group ``wind_turbine_env.policies``
+(``name = "module:factory"`` in a package's ``pyproject.toml``); the env never imports them. A spec
+``"name:ARG"`` passes ``ARG`` to the factory as ``path`` (e.g. ``ppo:runs/ppo/best_model.zip``).
+"""
+from __future__ import annotations
+
+from importlib import import_module
+from importlib.metadata import entry_points
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+ENTRY_POINT_GROUP = "wind_turbine_env.policies"
+
+
+@runtime_checkable
+class Policy(Protocol):
+    name: str
+    control_mode: str
+    torque_control: str
+
+    def reset(self, seed: int | None = None) -> None: ...
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray: ...
+
+
+_REGISTRY: dict[str, Callable[..., Policy] | str] = {}
+
+
+def register_policy(name: str, factory: Callable[..., Policy] | str, *, overwrite: bool = False) -> None:
+    """Register ``factory(env, **options) -> Policy`` (or a ``"module:attr"`` string, imported lazily)."""
+    if name in _REGISTRY and not overwrite and _REGISTRY[name] != factory:
+        raise ValueError(f"policy {name!r} is already registered")
+    _REGISTRY[name] = factory
+
+
+def _load_entry_points() -> None:
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        _REGISTRY.setdefault(ep.name, ep.value)
+
+
+def available_policies() -> list[str]:
+    _load_entry_points()
+    return sorted(_REGISTRY)
+
+
+def policy_factory(spec: str) -> tuple[Callable[..., Policy], dict[str, Any]]:
+    """Resolve ``"name"`` or ``"name:ARG"`` to (factory, options)."""
+    _load_entry_points()
+    name, _, arg = spec.partition(":")
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown policy {name!r}; valid: {sorted(_REGISTRY)}")
+    f = _REGISTRY[name]
+    if isinstance(f, str):
+        mod, _, attr = f.partition(":")
+        f = getattr(import_module(mod), attr)
+        _REGISTRY[name] = f
+    return f, ({"path": arg} if arg else {})
+
+
+def env_kwargs_for(spec: str) -> dict[str, str]:
+    """The env arguments a policy needs (its ``control_mode`` and ``torque_control`` class attributes)."""
+    f, opts = policy_factory(spec)
+    if hasattr(f, "env_kwargs"):  # e.g. a trained agent whose saved model says how it was trained
+        return f.env_kwargs(**opts)
+    return {"control_mode": getattr(f, "control_mode", "ipc"), "torque_control": getattr(f, "torque_control", "law")}
+
+
+def make_policy(spec: str, env, **options: Any) -> Policy:
+    f, opts = policy_factory(spec)
+    pol = f(env, **{**opts, **options})
+    if getattr(pol, "control_mode", None) != env.unwrapped.control_mode:
+        raise ValueError(f"policy {spec!r} needs control_mode={getattr(pol, 'control_mode', None)!r}, "
+                         f"the env has {env.unwrapped.control_mode!r}")
+    return pol

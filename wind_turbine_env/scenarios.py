@@ -1,0 +1,181 @@
+"""Named wind scenarios: plain mappings (a TOML file can hold the same), overridable key by key.
+
+A scenario is ``{"description": str, "turbine": name, "wind": {WindConfig sections}, "mean_speeds":
+[m/s, ...] (optional)}``. ``mean_speeds`` lists the mean winds of a sweep: evaluation runs every seed at
+every speed, an env draws one per episode from its ``np_random``. Overrides are dotted keys,
+``{"wind.mean.speed": 18.0, "wind.wake": None}``; the CLI's ``--set wind.wake.deficit=2.5`` parses the
+value as TOML (``none``/``off`` switch a component off).
+
+The ``thesis-acceptance`` numbers define the acceptance test (thesis ch. 18 and fig. F.7); they may not be
+changed to suit a controller.
+"""
+from __future__ import annotations
+
+import copy
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from .turbine import TURBINES
+from .wind.config import WindConfig
+
+ROTOR_DIAMETER = 70.0  # [m] WindPACT 1.5 MW (TipRad 35 m); used to write the far-wake scenarios in D
+
+_THESIS_WAKE = {  # thesis ch. 4.3-4.4, ch. 18, fig. F.7
+    "model": "gaussian", "deficit": 1.9, "sigma2": 80.0, "center_y": 0.0, "center_z": 0.0,
+    "sweep_amplitude_y": 25.0, "sweep_period_y": 100.0, "meander_time": 10.0,
+    "var_distance": 0.01, "var_angle": 0.01, "var_width": 0.01, "var_turbulence": 0.1,
+}
+
+# Far wake 6 D behind an upstream turbine (Bastankhah and Porte-Agel 2014): sigma/D = k* x/D + 0.2
+# sqrt(beta) ~ 0.04 * 6 + 0.25 = 0.49 -> sigma = 0.5 D; peak deficit 25 % of the free stream; centre half a
+# diameter to the side. Meander (dynamic wake meandering, Larsen et al. 2008): the centre follows the
+# low-pass filtered lateral/vertical turbulence, cut-off U/(4D); its std ~ (sigma_v/U) x * sqrt(share of
+# the variance below the cut-off) ~ (1.6/15) * 420 m * 0.5 ~ 0.3 D laterally (IEC class C at 15 m/s,
+# sigma_v = 0.8 sigma_u), half that vertically (sigma_w = 0.5 sigma_u).
+_FAR_WAKE = {
+    "model": "gaussian", "deficit_fraction": 0.25, "sigma2": (0.5 * ROTOR_DIAMETER) ** 2,
+    "center_y": 0.5 * ROTOR_DIAMETER, "center_z": 0.0, "meander_cutoff_diameters": 4.0,
+    "std_y": 0.3 * ROTOR_DIAMETER, "std_z": 0.15 * ROTOR_DIAMETER,
+    "var_distance": 0.0, "var_angle": 0.0, "var_width": 0.0, "var_turbulence": 0.0,
+}
+
+SCENARIOS: dict[str, dict[str, Any]] = {
+    "thesis-acceptance": {
+        "description": "thesis ch. 18: 15 m/s, shear 0.194, tower shadow, white turbulence 0.01, Gaussian "
+                       "wake (1.9 m/s, sigma^2 80 m^2) sweeping +-25 m laterally over 100 s with meander",
+        "turbine": "windpact-1.5mw",
+        "wind": {"mean": {"speed": 15.0}, "shear": {"model": "power", "exponent": 0.194},
+                 "tower_shadow": {"enabled": True}, "wake": _THESIS_WAKE,
+                 "turbulence": {"model": "white", "white_variance": 0.01}},
+    },
+    "steady-15": {
+        "description": "15 m/s uniform, nothing else",
+        "turbine": "windpact-1.5mw",
+        "wind": {"mean": {"speed": 15.0}, "shear": None, "tower_shadow": None, "wake": None, "turbulence": None},
+    },
+    "turbulent-wake": {
+        "description": "15 m/s, Kaimal IEC class C, shear 0.2, tower shadow, far wake 6 D downstream "
+                       "(25 % deficit, sigma 0.5 D, centre 0.5 D to the side, DWM meander U/(4D))",
+        "turbine": "windpact-1.5mw",
+        "wind": {"mean": {"speed": 15.0}, "shear": {"model": "power", "exponent": 0.2},
+                 "tower_shadow": {"enabled": True}, "wake": _FAR_WAKE,
+                 "turbulence": {"model": "kaimal", "turbulence_class": "C"}},
+    },
+    "above-rated-sweep": {
+        "description": "turbulent-wake at mean winds 13, 15, 18, 21, 24 m/s",
+        "turbine": "windpact-1.5mw",
+        "wind": {"mean": {"speed": 15.0}, "shear": {"model": "power", "exponent": 0.2},
+                 "tower_shadow": {"enabled": True}, "wake": _FAR_WAKE,
+                 "turbulence": {"model": "kaimal", "turbulence_class": "C"}},
+        "mean_speeds": [13.0, 15.0, 18.0, 21.0, 24.0],
+    },
+    "side-wake-tuning": {
+        "description": "controller tuning only (never an acceptance case): 17 m/s, shear 0.15, a fixed "
+                       "Gaussian wake 15 m to the left and 5 m low, white turbulence",
+        "turbine": "windpact-1.5mw",
+        "wind": {"mean": {"speed": 17.0}, "shear": {"model": "power", "exponent": 0.15},
+                 "tower_shadow": {"enabled": True},
+                 "wake": {"model": "gaussian", "deficit": 2.5, "sigma2": 150.0, "center_y": 15.0, "center_z": -5.0,
+                          "var_distance": 0.0, "var_angle": 0.0, "var_width": 0.0, "var_turbulence": 0.05},
+                 "turbulence": {"model": "white", "white_variance": 0.02}},
+    },
+}
+
+_TOP_KEYS = ("description", "turbine", "wind", "mean_speeds")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: ``wind`` is the WindConfig at ``mean_speeds[0]``; :meth:`wind_at` gives the
+    others."""
+
+    name: str
+    description: str
+    turbine: str
+    wind: WindConfig
+    mean_speeds: tuple[float, ...]
+    mapping: dict = field(compare=False, repr=False)
+
+    def wind_at(self, speed: float) -> WindConfig:
+        return self.wind.replace(mean={"speed": float(speed)})
+
+
+def parse_value(text: str) -> Any:
+    """Parse a ``--set`` value as TOML (numbers, booleans, strings, arrays); ``none``/``off``/``null`` ->
+    None; anything else is taken as a bare string."""
+    t = text.strip()
+    if t.lower() in ("none", "off", "null"):
+        return None
+    try:
+        return tomllib.loads(f"v = {t}")["v"]
+    except tomllib.TOMLDecodeError:
+        return t
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    """``"wind.mean.speed=18"`` -> ``("wind.mean.speed", 18)``."""
+    if "=" not in item:
+        raise ValueError(f"override {item!r} must have the form KEY=VALUE (e.g. wind.mean.speed=18)")
+    k, v = item.split("=", 1)
+    return k.strip(), parse_value(v)
+
+
+def _apply(d: dict, key: str, value: Any) -> None:
+    parts = key.split(".")
+    if parts[0] not in _TOP_KEYS:
+        raise ValueError(f"unknown scenario key {parts[0]!r} in {key!r}; valid: {list(_TOP_KEYS)}")
+    node = d
+    for i, p in enumerate(parts[:-1]):
+        nxt = node.get(p)
+        if nxt is None or nxt is True:  # switching a component on by setting one of its keys
+            nxt = {}
+            node[p] = nxt
+        if not isinstance(nxt, dict):
+            raise ValueError(f"cannot set {key!r}: {'.'.join(parts[:i + 1])} is not a section")
+        node = nxt
+    node[parts[-1]] = value
+
+
+def get_scenario(spec: str | Mapping[str, Any] = "thesis-acceptance",
+                 overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Build a scenario from a name in :data:`SCENARIOS`, a path to a TOML file, or a mapping, then apply
+    dotted-key ``overrides``. Unknown names, keys and out-of-range values raise ``ValueError``."""
+    if isinstance(spec, Mapping):
+        name, d = str(spec.get("name", "custom")), copy.deepcopy(dict(spec))
+        d.pop("name", None)
+    elif spec in SCENARIOS:
+        name, d = spec, copy.deepcopy(SCENARIOS[spec])
+    elif isinstance(spec, str) and spec.endswith(".toml"):
+        path = Path(spec)
+        if not path.is_file():
+            raise ValueError(f"scenario file {spec!r} does not exist")
+        name, d = path.stem, tomllib.loads(path.read_text())
+    else:
+        raise ValueError(f"unknown scenario {spec!r}; valid: {list(SCENARIOS)} or a .toml file")
+    bad = set(d) - set(_TOP_KEYS)
+    if bad:
+        raise ValueError(f"unknown scenario key(s) {sorted(bad)}; valid: {list(_TOP_KEYS)}")
+    for k, v in (overrides or {}).items():
+        _apply(d, k, v)
+    turbine = d.get("turbine", "windpact-1.5mw")
+    if turbine not in TURBINES:
+        raise ValueError(f"unknown turbine parameter set {turbine!r}; valid: {list(TURBINES)}")
+    wind = WindConfig.from_dict(d.get("wind", {}))
+    speeds = d.get("mean_speeds")
+    if speeds is None:
+        if wind.mean.speed is None:  # Weibull draw per episode: no fixed sweep
+            speeds = ()
+        else:
+            speeds = (wind.mean.speed,)
+    if isinstance(speeds, (int, float)):
+        speeds = (speeds,)
+    speeds = tuple(float(s) for s in speeds)
+    for s in speeds:
+        if not 0.5 <= s <= 50.0:
+            raise ValueError(f"mean_speeds entry {s} m/s is outside the allowed range [0.5, 50]")
+    if speeds:
+        wind = wind.replace(mean={"speed": speeds[0]})
+    return Scenario(name=name, description=str(d.get("description", "")), turbine=turbine, wind=wind,
+                    mean_speeds=speeds, mapping=d)
