@@ -1,0 +1,345 @@
+"""Numerical linearisation of the nonlinear turbine model around a trimmed operating point (thesis ch. 12).
+
+The thesis (ch. 12) linearises a simplified two-element-per-blade aerodynamic model analytically
+(eq. 12.20-12.32) and combines it with the linear structure and drivetrain (eq. 12.35-12.43). Here the
+*simulator's own* model is differentiated numerically instead: central finite differences of the state
+derivative ``x' = f(x, u)`` and of the measured outputs ``y = g(x, u)``, both evaluated by the compiled
+kernel (:func:`wind_turbine_env.kernel.advance` called with zero physics steps, which runs the wind and
+BEM aerodynamics of :func:`~wind_turbine_env.kernel._aero_eval` and the kernel's output equations at a
+frozen state). The linear structural/drivetrain part is :func:`wind_turbine_env.simulator.linear_system`
+itself; only the assembly of its generalised forces (5 lines, as in ``advance``) and the first-order pitch
+(eq. 8.1) and generator (eq. 9.1) lags are written out here, and a test checks them against one kernel
+step.
+
+State vector, thesis eq. 12.44 (same order; the kernel's azimuth ``psi`` is not a state of the linear
+model, it is the point of linearisation or averaged, see below)::
+
+    x = [x_b1 x_b1' x_b2 x_b2' x_b3 x_b3' x_t x_t' omega_R omega_G theta_delta beta_1 beta_2 beta_3 (tau_G)]
+
+``tau_G`` (15th state): the simulator's generator has a first-order torque lag (eq. 9.1, tau = 20 ms for
+``windpact-1.5mw``) that the thesis's 14-state model leaves out (its input is the torque itself). By
+default (``generator_lag=True``) the lag is kept as a 15th state appended last, so that the first 14
+states are the thesis's and the model matches the simulator; with ``generator_lag=False`` the torque
+input acts directly (tau_G = tau_ref, the thesis's layout, 14 states; power then has a feed-through D).
+
+Inputs, thesis eq. 12.46::
+
+    u = [V_root1 V_tip1 V_root2 V_tip2 V_root3 V_tip3 tau_ref beta_ref1 beta_ref2 beta_ref3]
+
+``V_root,k`` / ``V_tip,k`` [m/s] are the mean wind over the root part (r <= r_H = 19.5 m) and over the tip
+part (r > r_H) of blade k (thesis eq. 12.10-12.11, taken as the part's mean): ``u0`` holds the mean wind
+speed, and ``V - u0`` is added uniformly to the free wind V_F (eq. 4.1) at every node of that part. They
+enter the kernel through its per-node additive wind array (the one
+that holds the white-noise turbulence, ``noises[b, 0, k, i]``), with the noise hold index pinned so the
+kernel never redraws it: the wind path is exactly the simulator's. ``tau_ref`` [N m, HSS], ``beta_ref``
+[rad]. Pitch rate/position limits and the torque limits are not in the linear model.
+
+Outputs (default :data:`DEFAULT_OUTPUTS`, any kernel output channel can be asked for): the 3 root-part
+and 3 tip-part blade thrusts, the 3 root flap moments, rotor yaw and tilt moments, rotor speed and
+electrical power.
+
+Azimuth. With shaft tilt (5 deg), overhang and any shear the loads are 1P periodic in the rotor azimuth
+psi: the per-blade sensitivities (thrust of blade k to its own wind) vary with psi and the yaw/tilt
+moments depend on it strongly (they are sums of blade loads times sin/cos psi_k, eq. 6.12-6.20).
+``azimuth_average=False`` gives the model frozen at ``azimuth`` (blade 1 at psi, blade k at
+psi + 2 pi (k - 1) / 3; psi = 0 is blade 1 up); ``azimuth_average=True`` (default) averages A, B, C, D,
+y0 over ``n_azimuth`` equally spaced azimuths on the full revolution (exact for harmonics below
+n_azimuth P). The averaged model is the time-invariant part of the periodic system (no multi-blade
+coordinate transform: in the averaged model the yaw/tilt moments respond only through their
+azimuth-independent part, which is small; use a frozen-azimuth model or an MBC transform for IPC design).
+
+Linearising at the operating point that :func:`~wind_turbine_env.trim.trim` returns, which is the
+azimuth-averaged equilibrium: ``f(x0, u0)`` is ~0 on average but not at a frozen azimuth (the periodic
+forcing); it is returned as ``xdot0`` and, as in the thesis (the term B_s1 opv dropped after eq. 12.43),
+left out of the deviation model ``dx' = A dx + B du``, ``dy = C dx + D du``.
+
+Units: SI throughout (m, m/s, rad, rad/s, N, N m, W).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from . import kernel as K
+from .simulator import SimConfig, Simulator
+from .trim import OperatingPoint, trim
+from .turbine import TurbineParams
+from .wind.config import WindConfig
+from .wind.realization import realize
+
+#: allowed mean wind range [m/s]: WindPACT 1.5 MW cut-in 3 m/s to cut-out 25 m/s (operating turbine)
+WIND_RANGE = (3.0, 25.0)
+
+STATE_NAMES_THESIS = ("blade_defl1", "blade_vel1", "blade_defl2", "blade_vel2", "blade_defl3", "blade_vel3",
+                      "tower_defl", "tower_vel", "rotor_speed", "generator_speed", "dt_torsion",
+                      "pitch1", "pitch2", "pitch3")
+INPUT_NAMES = ("root_wind1", "tip_wind1", "root_wind2", "tip_wind2", "root_wind3", "tip_wind3",
+               "torque_ref", "pitch_ref1", "pitch_ref2", "pitch_ref3")
+DEFAULT_OUTPUTS = ("root_thrust1", "root_thrust2", "root_thrust3", "tip_thrust1", "tip_thrust2", "tip_thrust3",
+                   "flap_moment1", "flap_moment2", "flap_moment3", "yaw_moment", "tilt_moment", "rotor_speed",
+                   "power")
+# kernel channels that are not smooth functions of (x, u) at a frozen instant (clock, integrals, min())
+_NOT_LINEARISABLE = {"time", "azimuth", "energy_aero", "energy_generator", "energy_electric", "energy_loss",
+                     "bem_residual", "wake_y", "wake_z", "hub_wind", "tip_clearance"}
+LINEARISABLE_OUTPUTS = tuple(o for o in K.OUTPUTS if o not in _NOT_LINEARISABLE)
+
+# kernel x index of the first 11 thesis states (eq. 12.44 order)
+_KX = (K.IQ, K.IDQ, K.IQ + 1, K.IDQ + 1, K.IQ + 2, K.IDQ + 2, K.IXT, K.IDXT, K.IWR, K.IWG, K.ITD)
+
+
+@dataclass(frozen=True)
+class LinearOperatingPoint:
+    """Where the model was linearised. ``x0`` (n_x,), ``u0`` (10,), ``y0`` (n_y,) in the name orders;
+    ``xdot0`` = f(x0, u0) (not in the deviation model; ~0 when azimuth averaged); ``azimuth`` [rad] or
+    None when averaged; ``trim`` the trimmed :class:`~wind_turbine_env.trim.OperatingPoint`."""
+
+    wind_speed: float
+    azimuth: float | None
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    x0: np.ndarray
+    u0: np.ndarray
+    y0: np.ndarray
+    xdot0: np.ndarray
+    trim: OperatingPoint
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """``sys`` continuous :class:`control.StateSpace`, ``sysd`` its ZOH discretisation at ``sysd.dt``,
+    ``op`` the :class:`LinearOperatingPoint`. Unpacks as ``sys, sysd, op = linearize(...)``."""
+
+    sys: control.StateSpace
+    sysd: control.StateSpace
+    op: LinearOperatingPoint
+
+    def __iter__(self):
+        return iter((self.sys, self.sysd, self.op))
+
+
+class _Model:
+    """Frozen-instant evaluation of f(x, u) and g(x, u) through the kernel (one turbine, uniform wind)."""
+
+    def __init__(self, params: TurbineParams, wind_speed: float, cfg: SimConfig, shear: float | None,
+                 generator_lag: bool, outputs: tuple[str, ...]):
+        wc = WindConfig.uniform(wind_speed)
+        if shear:
+            wc = wc.replace(shear={"exponent": shear})
+        w = realize(wc, np.random.default_rng(0), duration=1.0, rotor_radius=params.tip_radius,
+                    hub_height=params.hub_height)
+        self.sim = sim = Simulator(params, cfg, [w])
+        # per-node wind hook: the kernel adds noises[b, 0, k, i] to V_F when white_std > 0; with the hold
+        # interval longer than any time used and the hold index already at 0 it never redraws them.
+        sim.wind[0, K.W_white_std] = 1.0
+        sim.wind[0, K.W_white_hold] = 1e9
+        sim.wind[0, K.W_wake_turb_std] = 0.0
+        sim.noise_idx[:] = 0
+        sim.noises[:] = 0.0
+        self.tip = params.r > params.hinge_radius
+        self.v_mean = wind_speed
+        self.params = params
+        self.generator_lag = generator_lag and params.generator_time_constant > 0.0
+        self.pitch_free = cfg.dofs.pitch
+        self.out_idx = np.array([K.O[o] for o in outputs])
+        self.nx = 14 + int(self.generator_lag)
+        self._x = np.zeros((1, K.NX))
+        self._beta = np.zeros((1, 3))
+        self._tau = np.zeros(1)
+        self._bref = np.zeros((1, 3))
+        self._tref = np.zeros(1)
+        self._phis = np.zeros((1, 3, params.n_elements))
+        self._derv = np.zeros((1, 3, params.n_elements))
+        self._time = np.zeros(1)
+        self._energy = np.zeros((1, 4))
+        self._g = np.zeros(K.NU)
+
+    def eval(self, z: np.ndarray, u: np.ndarray, psi: float) -> tuple[np.ndarray, np.ndarray]:
+        """(x', y) at linear state ``z`` and input ``u`` (thesis orders), blade 1 at azimuth ``psi``."""
+        sim, p = self.sim, self.params
+        x = self._x
+        x[0, list(_KX)] = z[:11]
+        x[0, K.IPSI] = psi
+        self._beta[0] = z[11:14]
+        self._tau[0] = z[14] if self.generator_lag else u[6]
+        self._bref[0] = u[7:10]
+        self._tref[0] = u[6]
+        for k in range(3):
+            sim.noises[0, 0, k] = np.where(self.tip, u[2 * k + 1], u[2 * k]) - self.v_mean
+        self._phis[:] = np.nan  # fully converged BEM (bracketed solve to 1e-12) at every evaluation
+        self._time[0] = 0.0
+        K.advance(0, sim.geo, p.r, p.dr, p.chord, p.twist, p.airfoil_index, p.fixed_induction,
+                  p.structure.force_weight, p.structure.mass_per_element, sim.cl_tab, sim.cd_tab, sim.ad, sim.bd,
+                  sim.minv, sim.kmat, sim.cmat, sim.wind, sim.shears, sim.tracks, sim.turbs, sim.seeds, sim.noises,
+                  sim.noise_idx, x, self._beta, self._tau, self._phis, self._derv, self._time, self._energy,
+                  self._bref, self._tref, sim._out, sim._status, sim._acc, sim._u, sim._xn, sim._elem)
+        acc, g = sim._acc, self._g
+        om = x[0, K.IWR]
+        # generalised forces, as assembled in kernel.advance (eq. 6.1-6.8 with centrifugal stiffening)
+        for k in range(3):
+            g[k] = acc[k, 2] - om * om * p.structure.blade_centrifugal * x[0, K.IQ + k]
+        g[3] = acc[:, 3].sum()
+        g[4] = acc[:, 4].sum()
+        g[5] = self._tau[0]
+        xd = sim.a @ x[0] + sim.b @ g
+        zd = np.empty(self.nx)
+        zd[:11] = xd[list(_KX)]
+        zd[11:14] = (u[7:10] - z[11:14]) / p.pitch_time_constant if self.pitch_free else 0.0  # eq. 8.1
+        if self.generator_lag:
+            zd[14] = (u[6] - z[14]) / p.generator_time_constant  # eq. 9.1
+        return zd, sim._out[0, self.out_idx].copy()
+
+
+def _steps(p: TurbineParams, nx: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Finite-difference steps per state and input (SI), times ``scale``."""
+    hx = np.array([1e-3, 1e-3] * 3 + [1e-4, 1e-4, 1e-4, 1e-4 * p.gear_ratio, 1e-6] + [1e-4] * 3
+                  + [1.0] * (nx - 14))
+    hu = np.array([1e-2] * 6 + [1.0] + [1e-4] * 3)
+    return hx * scale, hu * scale
+
+
+def _jacobians(m: _Model, z0, u0, psi, hx, hu):
+    f0, y0 = m.eval(z0, u0, psi)
+    nx, nu, ny = z0.size, u0.size, y0.size
+    a, c = np.zeros((nx, nx)), np.zeros((ny, nx))
+    b, d = np.zeros((nx, nu)), np.zeros((ny, nu))
+    for j in range(nx):  # central differences, eq. 12.29
+        e = np.zeros(nx)
+        e[j] = hx[j]
+        fp, yp = m.eval(z0 + e, u0, psi)
+        fm, ym = m.eval(z0 - e, u0, psi)
+        a[:, j] = (fp - fm) / (2 * hx[j])
+        c[:, j] = (yp - ym) / (2 * hx[j])
+    for j in range(nu):
+        e = np.zeros(nu)
+        e[j] = hu[j]
+        fp, yp = m.eval(z0, u0 + e, psi)
+        fm, ym = m.eval(z0, u0 - e, psi)
+        b[:, j] = (fp - fm) / (2 * hu[j])
+        d[:, j] = (yp - ym) / (2 * hu[j])
+    return a, b, c, d, f0, y0
+
+
+def _check_options(wind_speed, azimuth, azimuth_average, n_azimuth, generator_lag, outputs, dt, fd_scale):
+    lo, hi = WIND_RANGE
+    if not (isinstance(wind_speed, (int, float, np.floating, np.integer)) and np.isfinite(wind_speed)
+            and lo <= wind_speed <= hi):
+        raise ValueError(f"wind_speed = {wind_speed!r} m/s is outside the allowed range [{lo:g}, {hi:g}] "
+                         f"(cut-in to cut-out)")
+    if not (isinstance(azimuth, (int, float, np.floating, np.integer)) and np.isfinite(azimuth)):
+        raise ValueError(f"azimuth = {azimuth!r} must be a finite angle in rad (any real value)")
+    for name, v in (("azimuth_average", azimuth_average), ("generator_lag", generator_lag)):
+        if not isinstance(v, (bool, np.bool_)):
+            raise ValueError(f"{name} = {v!r} must be True or False")  # noqa: TRY004 (API: ValueError)
+    if not (isinstance(n_azimuth, (int, np.integer)) and 3 <= n_azimuth <= 360):
+        raise ValueError(f"n_azimuth = {n_azimuth!r} is outside the allowed range [3, 360] (integer)")
+    bad = [o for o in outputs if o not in LINEARISABLE_OUTPUTS]
+    if bad or not outputs:
+        raise ValueError(f"outputs = {bad or list(outputs)!r}: unknown or not linearisable; allowed: "
+                         f"{list(LINEARISABLE_OUTPUTS)}")
+    if dt is not None and not (isinstance(dt, (int, float, np.floating)) and 1e-4 <= dt <= 1.0):
+        raise ValueError(f"dt = {dt!r} s is outside the allowed range [0.0001, 1]")
+    if not (isinstance(fd_scale, (int, float, np.floating)) and 1e-3 <= fd_scale <= 1e2):
+        raise ValueError(f"fd_scale = {fd_scale!r} is outside the allowed range [0.001, 100]")
+
+
+def _setup(params, wind_speed, config, generator_lag, outputs, shear):
+    cfg = config or SimConfig()
+    op = trim(params, float(wind_speed), config=cfg, shear=shear)
+    m = _Model(params, float(wind_speed), cfg, shear, generator_lag, outputs)
+    st = m.sim.new_state(rotor_speed=op.rotor_speed, pitch=op.pitch, gen_torque=op.gen_torque,
+                         blade_defl=op.blade_defl, tower_defl=op.tower_defl)
+    z0 = np.concatenate([st.x[0, list(_KX)], st.pitch[0], [op.gen_torque] if m.generator_lag else []])
+    u0 = np.full(len(INPUT_NAMES), float(wind_speed))  # wind inputs: the mean wind at the operating point
+    u0[6] = op.gen_torque
+    u0[7:10] = op.pitch
+    states = STATE_NAMES_THESIS + (("generator_torque",) if m.generator_lag else ())
+    return cfg, op, m, z0, u0, states
+
+
+def _model(mats, cfg, op, z0, u0, states, outputs, wind_speed, azimuth, dt) -> LinearModel:
+    a, b, c, d, f0, y0 = mats
+    name = (f"linear_{wind_speed:g}mps" + ("" if azimuth is None else f"_psi{azimuth:.4f}")).replace(".", "p")
+    sys = control.ss(a, b, c, d, states=list(states), inputs=list(INPUT_NAMES), outputs=list(outputs), name=name)
+    sysd = control.sample_system(sys, cfg.control_dt if dt is None else float(dt), "zoh",
+                                 name=sys.name + "_zoh")
+    lop = LinearOperatingPoint(float(wind_speed), azimuth, states, INPUT_NAMES, tuple(outputs), z0, u0, y0, f0,
+                               op)
+    return LinearModel(sys, sysd, lop)
+
+
+def linearize(params: TurbineParams, wind_speed: float, *, config: SimConfig | None = None,
+              azimuth_average: bool = True, azimuth: float = 0.0, n_azimuth: int = 12,
+              generator_lag: bool = True, outputs: tuple[str, ...] = DEFAULT_OUTPUTS, dt: float | None = None,
+              shear: float | None = None, fd_scale: float = 1.0) -> LinearModel:
+    """Linearise the simulator's model at the trimmed operating point for mean wind ``wind_speed`` [m/s].
+
+    Parameters
+    ----------
+    params : TurbineParams
+    wind_speed : float
+        hub-height mean wind [m/s], in :data:`WIND_RANGE` (cut-in to cut-out).
+    config : SimConfig, optional
+        aero model, BEM options, DOF switches (as the simulator); default ``SimConfig()``.
+    azimuth_average : bool
+        average A, B, C, D, y0, xdot0 over ``n_azimuth`` azimuths of one revolution (default) or freeze the
+        model at ``azimuth`` [rad] (blade 1; 0 = up).
+    generator_lag : bool
+        keep the generator's first-order torque lag as a 15th state (default; treated as False when the
+        turbine's generator time constant is 0) or drop it (thesis layout, 14 states, tau_G = tau_ref).
+    outputs : tuple of str
+        kernel output channels (:data:`LINEARISABLE_OUTPUTS`), default :data:`DEFAULT_OUTPUTS`.
+    dt : float, optional
+        sample time of ``sysd`` [s]; default ``config.control_dt`` (25 ms).
+    shear : float, optional
+        power-law shear exponent of the mean wind (trim and linearisation), default none (uniform).
+    fd_scale : float
+        multiplier of the finite-difference steps (1e-3 m, 1e-3 m/s, 1e-4 rad/s, 1e-2 m/s wind, ...).
+
+    Returns
+    -------
+    LinearModel
+        ``(sys, sysd, op)``: continuous and ZOH-discretised :class:`control.StateSpace` with named states,
+        inputs and outputs (deviations from ``op``), and the :class:`LinearOperatingPoint`.
+
+    Raises
+    ------
+    ValueError
+        for a wind speed outside :data:`WIND_RANGE`, an unknown output or a bad option (the message names
+        the parameter, its value and the allowed range); :class:`~wind_turbine_env.trim.TrimError` (a
+        ValueError) when no operating point exists.
+    """
+    outputs = tuple(outputs)
+    _check_options(wind_speed, azimuth, azimuth_average, n_azimuth, generator_lag, outputs, dt, fd_scale)
+    cfg, op, m, z0, u0, states = _setup(params, wind_speed, config, generator_lag, outputs, shear)
+    hx, hu = _steps(params, m.nx, fd_scale)
+    psis = (2 * np.pi * np.arange(n_azimuth) / n_azimuth) if azimuth_average else [float(azimuth)]
+    tot = None
+    for psi in psis:
+        mats = _jacobians(m, z0, u0, psi, hx, hu)
+        tot = list(mats) if tot is None else [s + t for s, t in zip(tot, mats)]
+    mats = [v / len(psis) for v in tot]
+    return _model(mats, cfg, op, z0, u0, states, outputs, wind_speed,
+                  None if azimuth_average else float(azimuth), dt)
+
+
+def linearize_azimuths(params: TurbineParams, wind_speed: float, azimuths, *, config: SimConfig | None = None,
+                       generator_lag: bool = True, outputs: tuple[str, ...] = DEFAULT_OUTPUTS,
+                       dt: float | None = None, shear: float | None = None,
+                       fd_scale: float = 1.0) -> list[LinearModel]:
+    """Frozen-azimuth models at each of ``azimuths`` [rad] (one trim shared): the samples of the 1P-periodic
+    linear system, e.g. for gain scheduling on the azimuth or a multi-blade coordinate transform.
+    ``linearize(..., azimuth_average=True, n_azimuth=n)`` is their mean for ``azimuths = 2 pi k / n``.
+    Options and errors as :func:`linearize`."""
+    outputs = tuple(outputs)
+    azimuths = [float(a) for a in np.atleast_1d(np.asarray(azimuths, float))]
+    if not azimuths:
+        raise ValueError("azimuths = []: give at least one azimuth [rad]")
+    for a in azimuths:
+        _check_options(wind_speed, a, False, 12, generator_lag, outputs, dt, fd_scale)
+    cfg, op, m, z0, u0, states = _setup(params, wind_speed, config, generator_lag, outputs, shear)
+    hx, hu = _steps(params, m.nx, fd_scale)
+    return [_model(_jacobians(m, z0, u0, a, hx, hu), cfg, op, z0, u0, states, outputs, wind_speed, a, dt)
+            for a in azimuths]
