@@ -28,8 +28,8 @@ import re
 import shutil
 import sys
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -130,7 +130,7 @@ def rosco_library() -> Path:
     spec = importlib.util.find_spec("rosco")
     if spec is None or not spec.submodule_search_locations:
         raise ImportError(INSTALL_HINT)
-    root = Path(list(spec.submodule_search_locations)[0])
+    root = Path(next(iter(spec.submodule_search_locations)))
     for name in ("libdiscon.so", "libdiscon.dylib", "libdiscon.dll"):
         if (root / "lib" / name).is_file():
             return root / "lib" / name
@@ -326,7 +326,7 @@ class Discon:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
 
-    def __enter__(self) -> "Discon":
+    def __enter__(self) -> Discon:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -335,7 +335,7 @@ class Discon:
     def __del__(self):
         try:
             self.close()
-        except Exception:
+        except (OSError, AttributeError, TypeError):  # interpreter shutdown: modules may be gone
             pass
 
     def _check_open(self) -> None:
@@ -408,8 +408,8 @@ class Discon:
         if not self.quiet:
             return
         try:
-            sys.stdout.flush()
-        except Exception:
+            sys.stdout.flush()  # Python's own pending output goes to the real fd 1
+        except (OSError, ValueError, AttributeError):
             pass
         self._fd_saved = os.dup(1)  # fd 1 itself may have been replaced since the last call (pytest capfd)
         if capture:

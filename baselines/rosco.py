@@ -17,10 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .discon import (R_PITCH_MAX, R_PITCH_MIN, R_PITCH_RATE_MAX, R_PITCH_RATE_MIN, R_ELECTRICAL_POWER,
-                     R_GEN_SPEED, R_GEN_TORQUE, R_HUB_WIND, R_PITCH1, R_PITCH2, R_PITCH3, R_ROOT_MOOP1,
-                     R_ROOT_MOOP2, R_ROOT_MOOP3, R_ROTOR_SPEED, R_SHAFT_POWER, R_TIME, R_AZIMUTH, R_TOWER_FA_ACC,
-                     R_PITCH1_DEMAND, R_PITCH2_DEMAND, R_PITCH3_DEMAND, R_GEN_TORQUE_DEMAND, Discon)
+from . import discon as D
+from .discon import Discon
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "wind_turbine_env" / "data" / "rosco"
 INFILES = {False: DATA_DIR / "DISCON.IN", True: DATA_DIR / "DISCON_IPC.IN"}
@@ -29,10 +27,11 @@ _TWO_PI = 2 * np.pi
 # the records step() writes, in its order: time, generator speed, rotor speed, generator torque, electrical and
 # shaft power, hub wind, azimuth (wrapped to [0, 2 pi)), tower-top fore-aft acceleration, the three measured
 # pitch angles, the three root out-of-plane moments
-_IN = np.array([R_TIME, R_GEN_SPEED, R_ROTOR_SPEED, R_GEN_TORQUE, R_ELECTRICAL_POWER, R_SHAFT_POWER, R_HUB_WIND,
-                R_AZIMUTH, R_TOWER_FA_ACC, R_PITCH1, R_PITCH2, R_PITCH3, R_ROOT_MOOP1, R_ROOT_MOOP2, R_ROOT_MOOP3]) - 1
-_PITCH_DEMAND = np.array([R_PITCH1_DEMAND, R_PITCH2_DEMAND, R_PITCH3_DEMAND]) - 1
-_TORQUE_DEMAND = R_GEN_TORQUE_DEMAND - 1
+_IN = np.array([D.R_TIME, D.R_GEN_SPEED, D.R_ROTOR_SPEED, D.R_GEN_TORQUE, D.R_ELECTRICAL_POWER, D.R_SHAFT_POWER,
+                D.R_HUB_WIND, D.R_AZIMUTH, D.R_TOWER_FA_ACC, D.R_PITCH1, D.R_PITCH2, D.R_PITCH3,
+                D.R_ROOT_MOOP1, D.R_ROOT_MOOP2, D.R_ROOT_MOOP3]) - 1
+_PITCH_DEMAND = np.array([D.R_PITCH1_DEMAND, D.R_PITCH2_DEMAND, D.R_PITCH3_DEMAND]) - 1
+_TORQUE_DEMAND = D.R_GEN_TORQUE_DEMAND - 1
 
 
 class DisconController:
@@ -55,8 +54,8 @@ class DisconController:
     def __init__(self, params, dt: float, *, infile=None, library=None, ipc: bool = False):
         self.params = params
         self.infile = Path(infile) if infile is not None else INFILES[bool(ipc)]
-        consts = {R_PITCH_MIN: params.pitch_min, R_PITCH_MAX: params.pitch_max,
-                  R_PITCH_RATE_MIN: -params.pitch_rate_max, R_PITCH_RATE_MAX: params.pitch_rate_max}
+        consts = {D.R_PITCH_MIN: params.pitch_min, D.R_PITCH_MAX: params.pitch_max,
+                  D.R_PITCH_RATE_MIN: -params.pitch_rate_max, D.R_PITCH_RATE_MAX: params.pitch_rate_max}
         self.discon = Discon(self.infile, library, dt=dt, n_blades=params.n_blades, individual_pitch=True,
                              constants=consts)
         self._eff = params.generator_efficiency

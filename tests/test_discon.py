@@ -12,12 +12,12 @@ if importlib.util.find_spec("rosco") is None:
     pytest.skip('ROSCO is not installed (pip install "wind-turbine-wake[rosco]" or '
                 'pip install --no-deps rosco==2.10.6)', allow_module_level=True)
 
-from baselines.discon import Discon, DisconError, check_infile  # noqa: E402
-from baselines.rosco import INFILES, POLICIES, DisconController, DisconPolicy  # noqa: E402
+from baselines.discon import Discon, DisconError, check_infile
+from baselines.rosco import INFILES, POLICIES, DisconController, DisconPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
-import rosco_closed_loop as cl  # noqa: E402
+import rosco_closed_loop as cl
 
 INFILE = INFILES[False]
 
@@ -112,7 +112,7 @@ def test_two_loads_of_the_same_file_in_a_fresh_process():
         for d in ds: d.close()
         print("OK")
     """)
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "OK", r.stdout  # no ROSCO banner on the host's stdout
 
@@ -196,6 +196,6 @@ def test_missing_rosco_message(tmp_path):
         except ImportError as e:
             print(e)
     """)
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False)
     assert 'pip install "wind-turbine-wake[rosco]"' in r.stdout, r.stdout + r.stderr
 

@@ -20,12 +20,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from baselines.rosco import DisconController  # noqa: E402
-from wind_turbine_env.simulator import OUTPUT_INDEX as O, SimConfig, Simulator  # noqa: E402
-from wind_turbine_env.trim import trim  # noqa: E402
-from wind_turbine_env.turbine import load_turbine  # noqa: E402
-from wind_turbine_env.wind.config import WindConfig  # noqa: E402
-from wind_turbine_env.wind.realization import realize  # noqa: E402
+from baselines.rosco import DisconController
+from wind_turbine_env.simulator import OUTPUT_INDEX as O
+from wind_turbine_env.simulator import SimConfig, Simulator
+from wind_turbine_env.trim import trim
+from wind_turbine_env.turbine import load_turbine
+from wind_turbine_env.wind.config import WindConfig
+from wind_turbine_env.wind.realization import realize
 
 _B = [(O[f"pitch{k}"], O[f"flap_moment{k}"], O[f"pitch_rate{k}"]) for k in (1, 2, 3)]
 

@@ -56,8 +56,8 @@ def performance_tables(params=None, pitch_deg=PITCH_DEG, tsr=TSR, wind: float = 
 def write_table(path, pitch_deg, tsr, cp, ct, cq, *, name: str, v_rated: float) -> None:
     """Write the three tables in the layout ROSCO's ``READCpFile`` and ``load_from_txt`` parse."""
     lines = [f"# ----- Rotor performance tables for the {name} wind turbine ----- ",
-             f"# ------------ Written on {datetime.date.today():%b-%d-%y} by tools/rosco_performance.py "
-             "(WindTurbineWake BEM) ------------ ", "",
+             (f"# ------------ Written on {datetime.date.today():%b-%d-%y} by tools/rosco_performance.py "
+              "(WindTurbineWake BEM) ------------ "), "",
              f"# Pitch angle vector, {len(pitch_deg)} entries - x axis (matrix columns) (deg)",
              "   ".join(f"{b:0.4}" for b in pitch_deg) + "   ",
              f"# TSR vector, {len(tsr)} entries - y axis (matrix rows) (-)",

@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
 
-from wind_turbine_env.turbine import _read_toml, load_turbine  # noqa: E402
+from wind_turbine_env.turbine import _read_toml, load_turbine
 
 OUT = ROOT / "wind_turbine_env" / "data" / "rosco"
 TABLE = "Cp_Ct_Cq.txt"
@@ -166,6 +166,7 @@ def ipc_decay_rate(rec, dt: float, p, t1=(2.0, 8.0), t2=(8.0, 14.0)) -> float:
 def ipc_sweep(p, turbine, cfg, out: Path) -> dict:
     """Closed-loop sweep of IPC_KI(1) on the tuning scenario; writes DISCON_IPC.IN with the winner."""
     import rosco_closed_loop as cl
+
     from baselines.rosco import DisconController
 
     it = cfg["ipc_tuning"]
