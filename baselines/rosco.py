@@ -17,10 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+import wind_turbine_env
+
 from . import discon as D
 from .discon import Discon
 
-DATA_DIR = Path(__file__).resolve().parents[1] / "wind_turbine_env" / "data" / "rosco"
+DATA_DIR = Path(wind_turbine_env.__file__).resolve().parent / "data" / "rosco"
 INFILES = {False: DATA_DIR / "DISCON.IN", True: DATA_DIR / "DISCON_IPC.IN"}
 
 _TWO_PI = 2 * np.pi
@@ -94,6 +96,7 @@ class DisconPolicy:
     """
 
     control_mode = "full"
+    torque_control = "action"
 
     def __init__(self, env, library=None, infile=None, ipc: bool = False):
         self.env = env
@@ -118,14 +121,26 @@ class DisconPolicy:
         self.controller.close()
 
 
-def _rosco(env, **kw):
-    return DisconPolicy(env, **kw)
+class RoscoPolicy(DisconPolicy):
+    """``rosco``: ROSCO with the package's collective tuning (``DISCON.IN``)."""
+
+    control_mode = "full"
+    torque_control = "action"
+
+    def __init__(self, env, **kw):
+        super().__init__(env, **kw)
 
 
-def _rosco_ipc(env, **kw):
-    kw.setdefault("ipc", True)
-    return DisconPolicy(env, **kw)
+class RoscoIpcPolicy(DisconPolicy):
+    """``rosco-ipc``: ROSCO with its 1P individual pitch control (``DISCON_IPC.IN``)."""
+
+    control_mode = "full"
+    torque_control = "action"
+
+    def __init__(self, env, **kw):
+        kw.setdefault("ipc", True)
+        super().__init__(env, **kw)
 
 
-#: policy factories for the package registry
-POLICIES = {"rosco": _rosco, "rosco-ipc": _rosco_ipc}
+#: policy factories for the package registry (entry points in pyproject.toml)
+POLICIES = {"rosco": RoscoPolicy, "rosco-ipc": RoscoIpcPolicy}

@@ -12,3 +12,5 @@ fi
 # stable-baselines3 would download a CUDA build of several GB.
 .venv/bin/python -m pip install -q "torch==2.13.0"
 .venv/bin/python -m pip install -q -e ".[test,rl]"
+# ROSCO's libdiscon.so for the rosco policies (runtime only, ~5 MB; its full dependency tree is not needed)
+.venv/bin/python -m pip install -q --no-deps "rosco==2.10.6"

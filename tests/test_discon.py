@@ -143,42 +143,30 @@ def test_ipc_reduces_1p_flap_in_shear(windpact):
     assert amps[True] < 0.3 * amps[False]
 
 
-class _FakeEnv:
-    """The env interface DisconPolicy codes against (control_mode="full", torque_control="action")."""
-
-    def __init__(self, params):
-        self.params = params
-        self.control_dt = 0.025
-        self.unwrapped = self
-
-    def pitch_to_action(self, pitch):
-        lo, hi = self.params.pitch_min, self.params.pitch_max
-        return 2 * (np.asarray(pitch) - lo) / (hi - lo) - 1
-
-    def torque_to_action(self, torque):
-        return 2 * torque / self.params.generator_torque_max - 1
-
-
 def test_policy_protocol(windpact, op15):
-    env = _FakeEnv(windpact)
+    from wind_turbine_env.env import WindTurbineWakeEnv
+
+    env = WindTurbineWakeEnv(scenario="steady-15", control_mode="full", torque_control="action",
+                             episode_duration=30.0)
     assert set(POLICIES) == {"rosco", "rosco-ipc"}
     pol = POLICIES["rosco-ipc"](env)
     try:
         assert isinstance(pol, DisconPolicy) and pol.name == "rosco-ipc" and pol.control_mode == "full"
+        obs, info = env.reset(seed=0)
         pol.reset(seed=0)
-        info = {"time": 0.0, "azimuth": 0.0, "rotor_speed": op15.rotor_speed,
-                "generator_speed": op15.rotor_speed * windpact.gear_ratio, "generator_torque": op15.gen_torque,
-                "power": op15.power, "pitch": np.full(3, op15.pitch), "pitch_rate": np.zeros(3),
-                "root_flap_moment": np.full(3, 5e5), "yaw_moment": 0.0, "tilt_moment": 0.0, "hub_wind": 15.0,
-                "tower_acceleration": 0.0, "thrust": op15.thrust}
-        a = pol.act(None, info)
+        a = pol.act(obs, info)
         assert a.shape == (4,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
-        np.testing.assert_allclose(a[:3], env.pitch_to_action(np.full(3, op15.pitch)), atol=1e-4)
-        assert a[3] == pytest.approx(env.torque_to_action(8376.58), abs=1e-4)
-        a2 = pol.act(None, {**info, "time": 0.025})
+        np.testing.assert_allclose(a[:3], env.pitch_to_action(np.full(3, op15.pitch)), atol=1e-3)
+        assert a[3] == pytest.approx(env.torque_to_action(8376.58), abs=1e-3)
         pol.reset()
-        np.testing.assert_array_equal(pol.act(None, info), a)  # reset: same first action again
-        assert np.all(np.isfinite(a2))
+        np.testing.assert_array_equal(pol.act(obs, info), a)  # reset: same first action again
+        om = []
+        for _ in range(800):  # 20 s closed loop through the env
+            obs, r, term, trunc, info = env.step(pol.act(obs, info))
+            assert not term
+            om.append(info["rotor_speed"])
+        assert np.mean(om[400:]) == pytest.approx(windpact.rated_rotor_speed, rel=5e-3)
+        assert info["power"] == pytest.approx(1.5e6, rel=1e-2)
     finally:
         pol.close()
 
