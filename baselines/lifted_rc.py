@@ -1,0 +1,478 @@
+"""``lifted-rc``: the thesis's lifted repetitive controller (ch. 16), redone so that it can work.
+
+Structure (thesis fig. 16.1, 16.6): beta_i = beta_col + beta_indi,i, the collective part from the built-in
+FAST PitchCntrl_ACH, the individual part f from a repetitive memory updated three times per revolution
+(period = one third of a revolution, N = 39 control samples of 25 ms at 20.463 rpm).
+
+Design, step by step (:func:`design`):
+
+1. Linear periodic plant. The simulator's model linearised (:mod:`wind_turbine_env.linearize`) at the
+   trimmed point, frozen at the N + 1 blade-1 azimuths psi_k = k 120 deg / N of one period and
+   discretised (ZOH, 25 ms). The yaw moment is a sum of blade loads times sin psi_k (eq. 16.1-16.2), so an
+   azimuth-averaged model cannot see it; the periodic model can.
+2. Closed loop with the collective controller (eq. 16.11-16.14): the FAST PI (its RK4 sampled form, gain
+   schedule frozen at the operating pitch) closes the rotor-speed loop, A_cl,k = A_k + B_p,k 1 K_c ....
+3. Lifting over one period (eq. 16.15-16.19, written for the time-varying case: F = Phi(N, 0),
+   G_p = [Phi(N, m+1) B_p,m], H = [C_k+1 Phi(k+1, 0)], J = [C_k+1 Phi(k+1, m+1) B_p,m]); the outputs are the
+   measurements at the end of each control period, as the env delivers them. The blade-shift matrix Q
+   (eq. 16.6-16.7): after a third of a revolution blade 2 is where blade 1 was; the state at the period
+   end is expressed in the next period's blade labels (P Phi), and the memory is indexed by *azimuth*
+   (3N bins over the blade's revolution, blade i reads bin of psi_i), so f_{j+1} = Q f_j holds by
+   construction and rotor-speed variation does not smear it (the thesis's fixed-length memory needed a
+   constant speed, sec. 17.2).
+4. Output. The thesis regulated each blade's thrust after the output filter M_out (mean removal, |sin psi|
+   weighting, eq. 16.3-16.5) because the summed yaw moment "is very difficult to control directly". With
+   the periodic model the yaw moment is simply a linear output of the lifted system, so ``objective="yaw"``
+   (default) regulates it directly (M_out = I, reference 0, l = 1); ``objective="thrust"`` is the thesis's
+   choice (3 blade thrusts, M_out of eq. 16.3-16.5, l = 3).
+5. Output-feedback formulation (eq. 16.27-16.31): X = [dx; e_{j-1}], A' = [[F, 0], [H, I]], B' = [G; J],
+   C' = [H, I], D' = J (the thesis's minus signs hold for e = r - y, not for its e = y - r: see
+   :func:`output_feedback`); observability and controllability checked numerically (PBH tests, and the rank
+   of H (F - I)^-1 G - J of eq. 16.61).
+6. Model reduction by balanced truncation (eq. 16.62-16.73) through python-control/slycot (``balred``).
+   A' has N l eigenvalues at exactly 1 (the integrating error memory): its gramians do not exist, which is
+   why the thesis needed its 0.99 fudge. The weakly controllable/observable modes the thesis wanted to
+   remove (fig. 16.7-16.9) are those of the lifted plant (F = A_cl^N: the fast pitch, generator and blade
+   modes are contracted to ~0 over a period), so the stable lifted plant (F, G_p, H, J) is reduced and the
+   error memory kept whole.
+7. Gain by a discrete-time LQR (a DARE, ``control.dlqr``) on the reduced formulation, augmented with the
+   per period J = |e_j / M_ref|^2 + w_delta |df_j|^2 + w_rate |D df_j|^2 (f in degrees, D the azimuth
+   difference over the memory: smooth updates, so the memory converges to the smoothest cancelling
+   profile). The thesis applied MATLAB's continuous-time ``lqr`` to this
+   discrete system (a different Riccati equation: its "optimal" gain is not optimal, nor necessarily
+   stabilising, for the discrete loop) and a 0.99 factor on the integrator block (which changes the
+   error memory into a leaky one): two likely reasons it failed its acceptance test.
+
+Run time (:class:`LiftedRCPolicy`): the yaw moment is binned by azimuth into e_j over each third
+revolution; at each period boundary df_j = -L [dx_hat; e_{j-1}], f_j = f_{j-1} + df_j, with dx_hat predicted by the
+reduced lifted model (dx_hat_{j+1} = F_r dx_hat_j + G_r df_j: the plant state is not measured), and the
+memory is updated. Designs are cached on disk (``~/.cache/wind_turbine_env``), keyed by their inputs.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import control
+import numpy as np
+
+import wind_turbine_env
+from wind_turbine_env.controller import FastPitchController, FastPitchParams
+from wind_turbine_env.linearize import INPUT_NAMES, linearize_azimuths
+from wind_turbine_env.trim import TrimError
+from wind_turbine_env.turbine import RPM, load_turbine
+
+OBJECTIVES = ("yaw", "thrust")
+_PITCH_IN = [INPUT_NAMES.index(f"pitch_ref{i}") for i in (1, 2, 3)]
+_WIND_IN = [INPUT_NAMES.index(n) for n in INPUT_NAMES if "wind" in n]
+
+
+@dataclass(frozen=True)
+class DesignOptions:
+    """Inputs of :func:`design` (all SI; weights dimensionless, see the module docstring)."""
+
+    turbine: str = "windpact-1.5mw"
+    wind_speed: float = 15.0
+    shear: float | None = None
+    objective: str = "yaw"
+    order: int | None = 8          # reduced order of the lifted plant (None: no reduction)
+    yaw_ref: float = 1.0e5         # [N m] error scale M_ref
+    w_rate: float = 1.0e-2         # weight on the memory's azimuth differences [1/deg^2]
+    w_delta: float = 1.0e-2        # weight on the change per period [1/deg^2]
+    control_dt: float = 0.025
+
+    def validate(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"unknown objective {self.objective!r}; valid: {list(OBJECTIVES)}")
+        for n in ("w_rate", "w_delta"):
+            v = getattr(self, n)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{n} = {v} is outside the allowed range [0, inf)")
+        if self.w_delta <= 0:
+            raise ValueError(f"w_delta = {self.w_delta} is outside the allowed range (0, inf): the LQR needs "
+                             "a positive input weight")
+        if not (np.isfinite(self.yaw_ref) and self.yaw_ref > 0):
+            raise ValueError(f"yaw_ref = {self.yaw_ref} N m is outside the allowed range (0, inf)")
+
+
+@dataclass
+class LiftedRCDesign:
+    """Result of :func:`design`: the period, the lifted plant (full and reduced), the output-feedback
+    formulation, the checks and the gain ``L`` (df = -L [dx; e; f])."""
+
+    options: DesignOptions
+    N: int
+    l: int
+    F: np.ndarray
+    Gp: np.ndarray
+    H: np.ndarray
+    J: np.ndarray
+    Fr: np.ndarray
+    Gr: np.ndarray
+    Hr: np.ndarray
+    hsv: np.ndarray               # Hankel singular values of the lifted plant
+    hsv_reduced: np.ndarray
+    controllability_sv: np.ndarray  # singular values of H (F - I)^-1 G - J (eq. 16.61)
+    observable: bool
+    controllable: bool
+    L: np.ndarray
+    closed_loop_radius: float     # spectral radius of the designed period-to-period loop
+    design_time: float
+    extra: dict = field(default_factory=dict)
+
+
+# ------------------------------------------------------------------------------------------ design steps
+def periodic_plant(p, opts: DesignOptions, N: int):
+    """Discrete frozen-azimuth models at psi_k = k (2 pi/3)/N, k = 0..N (step 1)."""
+    outs = ("yaw_moment", "rotor_speed") if opts.objective == "yaw" else \
+        ("root_thrust1", "root_thrust2", "root_thrust3", "tip_thrust1", "tip_thrust2", "tip_thrust3", "rotor_speed")
+    az = np.arange(N + 1) * (2 * np.pi / 3) / N
+    models = linearize_azimuths(p, opts.wind_speed, az, outputs=outs, dt=opts.control_dt, shear=opts.shear)
+    return models
+
+
+def collective_loop(models, p, turbine: str):
+    """Close the FAST PI around each frozen model (step 2). Returns lists A_cl, B_cl (pitch inputs), B_w
+    (wind inputs), C (objective outputs) and the blade permutation of the states."""
+    fp = FastPitchParams.from_turbine(turbine)
+    ctl = FastPitchController(fp, 1)
+    op = models[0].op
+    gs = float(fp.gain_schedule(op.trim.pitch))
+    k_u = gs * (-fp.error_gain) / RPM  # u [rpm-scaled] per rad/s of overspeed, times GS
+    # PI in its sampled form: x = [x_int, x_lead] [deg]; x+ = Ac x + Bc u; out = Cc x + Dc u [deg]
+    ac = np.diag([1.0, ctl._r])
+    bc = np.array([ctl._ki_h, ctl._g])
+    cc = np.array([1.0, ctl._r])
+    dc = ctl._ki_h + ctl._g + ctl._d
+    d2r = np.pi / 180.0
+    A, Bp, Bw, C = [], [], [], []
+    names = models[0].sysd.state_labels
+    iw = names.index("rotor_speed")
+    for m in models:
+        a, b, c = np.asarray(m.sysd.A), np.asarray(m.sysd.B), np.asarray(m.sysd.C)
+        n = a.shape[0]
+        bp = b[:, _PITCH_IN]
+        col = bp.sum(axis=1)  # collective pitch ref enters all three blades
+        acl = np.zeros((n + 2, n + 2))
+        acl[:n, :n] = a + d2r * dc * k_u * np.outer(col, np.eye(n)[iw])
+        acl[:n, n:] = d2r * np.outer(col, cc)
+        acl[n:, :n] = k_u * np.outer(bc, np.eye(n)[iw])
+        acl[n:, n:] = ac
+        A.append(acl)
+        Bp.append(np.vstack([bp, np.zeros((2, 3))]))
+        Bw.append(np.vstack([b[:, _WIND_IN], np.zeros((2, len(_WIND_IN)))]))
+        C.append(np.hstack([c[:-1], np.zeros((c.shape[0] - 1, 2))]))  # drop rotor_speed (last output)
+    # blade relabelling after a third of a revolution: the blade now in the first sector [0, 120) deg was
+    # the model's blade 3, so new blade k = old blade k - 1 (blade 1 <- blade 3)
+    perm = np.arange(n + 2)
+    for k in range(3):
+        for s in ("blade_defl", "blade_vel", "pitch"):
+            perm[names.index(f"{s}{k + 1}")] = names.index(f"{s}{(k - 1) % 3 + 1}")
+    P = np.eye(n + 2)[perm]
+    return A, Bp, Bw, C, P
+
+
+def lift(A, B, C, P):
+    """Time-varying lifting over one period (eq. 16.15-16.19): x_{N} = F x_0 + G f, y = H x_0 + J f, with y
+    the outputs at the end of each step and x_N in the next period's blade labels (P)."""
+    N = len(A) - 1
+    n, m = B[0].shape
+    l = C[0].shape[0]
+    F = np.eye(n)
+    H = np.zeros((N * l, n))
+    J = np.zeros((N * l, N * m))
+    G = np.zeros((n, N * m))
+    phi = np.eye(n)
+    cols = []  # Phi(k+1, j+1) B_j for j <= k, updated step by step
+    for k in range(N):
+        phi = A[k] @ phi
+        cols = [A[k] @ c for c in cols] + [B[k]]
+        ck = C[k + 1]
+        H[k * l:(k + 1) * l] = ck @ phi
+        for j, c in enumerate(cols):
+            J[k * l:(k + 1) * l, j * m:(j + 1) * m] = ck @ c
+    F = P @ phi
+    for j, c in enumerate(cols):
+        G[:, j * m:(j + 1) * m] = P @ c
+    return F, G, H, J
+
+
+def output_filter(N: int, l: int, objective: str) -> np.ndarray:
+    """M_out (eq. 16.3-16.5): identity for the yaw objective; for blade thrusts, per blade the |sin psi|
+    weighting W then the removal of the mean over the period."""
+    if objective == "yaw":
+        return np.eye(N * l)
+    az = np.arange(1, N + 1) * (2 * np.pi / 3) / N  # output k is at the end of step k
+    M = np.zeros((N * l, N * l))
+    for b in range(l):  # outputs ordered [root1 root2 root3 tip1 tip2 tip3] per sample
+        blade = b % 3
+        w = np.abs(np.sin(az + 2 * np.pi * blade / 3))
+        idx = np.arange(N) * l + b
+        Mb = (np.eye(N) - np.ones((N, N)) / N) @ np.diag(w)
+        M[np.ix_(idx, idx)] = Mb
+    return M
+
+
+def output_feedback(F, G, H, J):
+    """A', B', C', D' of eq. 16.27-16.31, with the signs that follow from e = y - r (eq. 16.22):
+    e_j = H x_j + J f_j + d gives e_j = e_{j-1} + H dx_j + J df_j, so A' = [[F, 0], [H, I]], B' = [G; J],
+    C' = [H, I], D' = J. The thesis's eq. 16.23 and 16.29-16.30 carry minus signs on H and J, which hold
+    for e = r - y, not for its own eq. 16.22: with y measured, those signs make the LQR push the wrong way
+    (a test shows the thesis-signed loop diverging)."""
+    n = F.shape[0]
+    q = H.shape[0]
+    Ap = np.block([[F, np.zeros((n, q))], [H, np.eye(q)]])
+    Bp = np.vstack([G, J])
+    Cp = np.hstack([H, np.eye(q)])
+    return Ap, Bp, Cp, J
+
+
+def pbh_checks(F, G, H, J, tol=1e-9) -> tuple[bool, bool, np.ndarray, dict]:
+    """Observability of (A', C') and controllability of (A', B'), eq. 16.32-16.61, computed.
+
+    The error-memory modes (eigenvalue 1) are controllable iff H (F - I)^-1 G - J has full row rank
+    (eq. 16.61) and observable always (eq. 16.35-16.37); the plant modes need (F, G) controllable and
+    (F, H) observable (PBH rank tests at each eigenvalue of F). A stable plant mode that fails its PBH test
+    (e.g. the generator-torque lag, which no pitch input reaches) leaves the design stabilisable and
+    detectable, which is what the DARE needs; such modes are reported in the returned dict.
+    Returns (observable, stabilisable, singular values of the eq. 16.61 matrix, details)."""
+    n = F.shape[0]
+    lam = np.linalg.eigvals(F)
+    unobs, unctr = [], []
+    for z in lam:
+        if np.linalg.matrix_rank(np.vstack([F - z * np.eye(n), H]), tol=tol * max(1, np.abs(H).max())) < n:
+            unobs.append(z)
+        if np.linalg.matrix_rank(np.hstack([F - z * np.eye(n), G]), tol=tol * max(1, np.abs(G).max())) < n:
+            unctr.append(z)
+    M = H @ np.linalg.solve(F - np.eye(n), G) - J  # eq. 16.61 (its rank is sign-independent)
+    sv = np.linalg.svd(M, compute_uv=False)
+    memory_ok = bool(sv.min() > 1e-9 * sv.max())
+    stabilisable = memory_ok and all(abs(z) < 1 for z in unctr)
+    detectable = all(abs(z) < 1 for z in unobs)
+    details = {"uncontrollable_plant_modes": np.array(unctr), "unobservable_plant_modes": np.array(unobs),
+               "fully_controllable": memory_ok and not unctr, "fully_observable": not unobs}
+    return detectable, stabilisable, sv, details
+
+
+def reduce_plant(F, G, H, J, order: int | None, dt: float):
+    """Balanced truncation of the stable discrete lifted plant (eq. 16.62-16.73) with SLICOT's AB09AD
+    (square-root balance and truncate, discrete time) through slycot. python-control's ``balred`` and
+    ``hsvd`` treat every system as continuous (control 0.10), so the discrete routine is called directly.
+    Returns the reduced F, G, H and the Hankel singular values before and after."""
+    from slycot import ab09ad
+
+    n, m = G.shape
+    p = H.shape[0]
+    nr, Ar, Br, Cr, hsv = ab09ad("D", "B", "N", n, m, p, F.copy(), G.copy(), H.copy(), nr=n)
+    hsv = np.asarray(hsv)[:n]
+    if order is None or order >= n:
+        return F, G, H, hsv, hsv
+    nr, Ar, Br, Cr, _ = ab09ad("D", "B", "N", n, m, p, F.copy(), G.copy(), H.copy(), nr=order)
+    Ar, Br, Cr = Ar[:nr, :nr], Br[:nr], Cr[:, :nr]
+    _, _, _, _, hsv_r = ab09ad("D", "B", "N", nr, m, p, Ar.copy(), Br.copy(), Cr.copy(), nr=nr)
+    return Ar, Br, Cr, hsv, np.asarray(hsv_r)[:nr]
+
+
+def design(opts: DesignOptions | None = None, *, cache: bool = True, **kw) -> LiftedRCDesign:
+    """Full design (steps 1-7). ``kw`` override :class:`DesignOptions` fields. Cached on disk."""
+    opts = DesignOptions(**{**(asdict(opts) if opts else {}), **kw})
+    opts.validate()
+    path = _cache_path(opts)
+    if cache and path.is_file():
+        return _load(path, opts)
+    t0 = time.perf_counter()
+    p = load_turbine(opts.turbine)
+    N = int(round((2 * np.pi / 3) / (p.rated_rotor_speed * opts.control_dt)))
+    if opts.order is not None and opts.order < 1:
+        raise ValueError(f"order = {opts.order} is outside the allowed range [1, lifted order]")
+    try:
+        models = periodic_plant(p, opts, N)
+    except TrimError as e:
+        raise ValueError(f"lifted-rc: no operating point at wind_speed = {opts.wind_speed} m/s: {e}") from None
+    A, Bp, Bw, C, P = collective_loop(models, p, opts.turbine)
+    n = A[0].shape[0]
+    if opts.order is not None and opts.order > n:
+        raise ValueError(f"order = {opts.order} is outside the allowed range [1, {n}] (the lifted plant has "
+                         f"{n} states)")
+    F, G, H, J = lift(A, Bp, C, P)
+    l = C[0].shape[0]
+    Mout = output_filter(N, l, opts.objective)
+    scale = 1.0 / opts.yaw_ref if opts.objective == "yaw" else 1.0 / (0.1 * opts.yaw_ref)
+    d2r = np.pi / 180.0
+    H = scale * Mout @ H
+    J = scale * d2r * Mout @ J   # f in degrees inside the design
+    G = d2r * G
+    observable, controllable, csv, checks = pbh_checks(F, G, H, J)
+    if not controllable:
+        raise ValueError("lifted-rc design is not stabilisable: H (F - I)^-1 G - J has no full row rank "
+                         f"(smallest singular value {csv.min():.3e}); choose another objective or period")
+    Fr, Gr, Hr, hsv, hsv_r = reduce_plant(F, G, H, J, opts.order, N * opts.control_dt)
+    L, radius = _lqr(Fr, Gr, Hr, J, N, opts)
+    dt = time.perf_counter() - t0
+    d = LiftedRCDesign(opts, N, l, F, G, H, J, Fr, Gr, Hr, hsv, hsv_r, csv, observable, controllable, L, radius, dt,
+                       {"Mout": Mout, **checks})
+    if cache:
+        _save(path, d)
+    return d
+
+
+def _difference_operator(N: int) -> np.ndarray:
+    """Azimuth differences of the memory seen in one period: slot i (blade i) covers azimuth bins
+    (s + i) N + k; consecutive bins of the whole 3N circle (cyclic)."""
+    n = 3 * N
+    D = np.zeros((n, n))
+    for q in range(n):
+        D[q, q] = -1.0
+        D[q, (q + 1) % n] = 1.0
+    # reorder from circle bins (slot-major: slot i = bins iN..iN+N-1) to lifted order (sample-major, m = 3)
+    order = np.array([(q % N) * 3 + q // N for q in range(n)])
+    Pm = np.zeros((n, n))
+    Pm[order, np.arange(n)] = 1.0
+    return D @ Pm.T
+
+
+def _lqr(Fr, Gr, Hr, J, N, opts):
+    """DARE on the reduced output-feedback formulation (step 7): Z = [dx; e_{j-1}], u = df_j,
+    per-period cost |e_j|^2 + df_j^T R df_j with e_j = C' Z + D' df_j (cross term C'^T D'),
+    R = w_delta I + w_rate D^T D. The error memory integrates, so e -> 0 for the periodic part
+    wherever the pitch can reach it, and the memory converges to the R-smallest cancelling profile."""
+    nf = J.shape[1]
+    A, B, Ce, De = output_feedback(Fr, Gr, Hr, J)
+    D = _difference_operator(N)
+    R = De.T @ De + opts.w_delta * np.eye(nf) + opts.w_rate * D.T @ D
+    Q = Ce.T @ Ce
+    S = Ce.T @ De
+    Q = 0.5 * (Q + Q.T)
+    R = 0.5 * (R + R.T)
+    try:
+        L, _, E = control.dlqr(A, B, Q, R, S, method="scipy")
+    except Exception as e:  # noqa: BLE001 - slycot/scipy raise several types
+        raise ValueError(f"lifted-rc design is not stabilisable with these weights: {e}") from None
+    return np.asarray(L), float(np.max(np.abs(E)))
+
+
+# ------------------------------------------------------------------------------------------------ cache
+def _cache_path(opts: DesignOptions) -> Path:
+    key = json.dumps({**asdict(opts), "v": wind_turbine_env.__version__, "fmt": 1}, sort_keys=True)
+    h = hashlib.sha1(key.encode()).hexdigest()[:16]
+    root = Path(os.environ.get("WTW_CACHE", Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+                               / "wind_turbine_env"))
+    return root / f"lifted_rc_{h}.npz"
+
+
+_ARRAYS = ("F", "Gp", "H", "J", "Fr", "Gr", "Hr", "hsv", "hsv_reduced", "controllability_sv", "L")
+
+
+def _save(path: Path, d: LiftedRCDesign) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, **{k: getattr(d, k) for k in _ARRAYS}, N=d.N, l=d.l, observable=d.observable,
+                 controllable=d.controllable, radius=d.closed_loop_radius, design_time=d.design_time)
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a read-only home: the design is simply not cached
+
+
+def _load(path: Path, opts: DesignOptions) -> LiftedRCDesign:
+    z = np.load(path)
+    return LiftedRCDesign(opts, int(z["N"]), int(z["l"]), *(z[k] for k in _ARRAYS[:-1]),
+                          bool(z["observable"]), bool(z["controllable"]), z["L"], float(z["radius"]),
+                          float(z["design_time"]), {"cached": str(path)})
+
+
+# ----------------------------------------------------------------------------------------------- policy
+class LiftedRCPolicy:
+    """The lifted RC on top of the built-in FAST collective controller (``control_mode="ipc"``).
+
+    Options: any :class:`DesignOptions` field (e.g. ``w_rate=0.05``); ``design`` a ready
+    :class:`LiftedRCDesign`; ``start_time`` [s] before the memory starts learning (default 5 s).
+    """
+
+    name = "lifted-rc"
+    control_mode = "ipc"
+    torque_control = "law"
+
+    def __init__(self, env, *, design: LiftedRCDesign | None = None, start_time: float = 5.0, **options):
+        u = env.unwrapped
+        self.env = u
+        valid = set(DesignOptions.__dataclass_fields__)
+        bad = set(options) - valid
+        if bad:
+            raise ValueError(f"unknown lifted-rc option(s) {sorted(bad)}; valid: {sorted(valid)}")
+        if design is None:
+            ws = u.scenario.wind.mean.speed or 15.0
+            options.setdefault("wind_speed", float(ws))
+            options.setdefault("turbine", u.scenario.turbine)
+            design = globals()["design"](DesignOptions(**options))
+        if design.options.objective != "yaw":
+            raise ValueError("LiftedRCPolicy runs the yaw objective; the thrust objective is a design study")
+        self.d = design
+        self.N = design.N
+        self.start_time = float(start_time)
+        self.dpsi = (2 * np.pi / 3) / self.N
+        self.max_offset = u.core.max_ipc
+        self.scale = 1.0 / design.options.yaw_ref
+        self._lifted = np.arange(3 * self.N).reshape(3, self.N).T.reshape(-1)
+        self.reset()
+
+    def reset(self, seed=None) -> None:
+        N = self.N
+        self.g = np.zeros(3 * N)            # memory [deg] over the blade azimuth (3N bins of 120/N deg)
+        self.e_sum = np.zeros(N)
+        self.e_cnt = np.zeros(N)
+        self.e_prev = np.zeros(N)
+        self.dx = np.zeros(self.d.Fr.shape[0])
+        self.sector = None
+        self.m_prev = None
+        self.updates = 0
+
+    def _bins(self, psi: float):
+        q = int(np.floor(psi / self.dpsi + 0.5)) % (3 * self.N)
+        return q, q // self.N, q % self.N
+
+    def _period_error(self) -> np.ndarray:
+        e = np.full(self.N, np.nan)
+        hit = self.e_cnt > 0
+        e[hit] = self.e_sum[hit] / self.e_cnt[hit]
+        if not hit.all():  # bins skipped by a faster rotor: circular interpolation
+            x = np.flatnonzero(hit)
+            if x.size == 0:
+                return np.zeros(self.N)
+            e[~hit] = np.interp(np.flatnonzero(~hit), x, e[hit], period=self.N)
+        return e
+
+    def _update(self) -> None:
+        """Period boundary: df = -L [dx; e_prev], f = f_prev + df. Slot i of the lifted model is the blade in
+        azimuth sector i (bins iN .. iN + N - 1), whichever blade that is: the memory in slot-major order
+        is g itself, and the blade shift Q is the blades moving through the sectors."""
+        e = self._period_error() * self.scale
+        f_prev = self.g[self._lifted]          # lifted order: sample-major, blade-minor
+        z = np.concatenate([self.dx, e])
+        df = -self.d.L @ z
+        self.dx = self.d.Fr @ self.dx + self.d.Gr @ df
+        lim = np.rad2deg(self.max_offset)
+        self.g[self._lifted] = np.clip(f_prev + df, -lim, lim)
+        self.e_prev = e
+        self.updates += 1
+
+    def act(self, observation, info) -> np.ndarray:
+        psi = float(info["azimuth"]) % (2 * np.pi)
+        q, sector, m = self._bins(psi)
+        if self.m_prev is not None:  # the yaw moment measured at the end of the previous step
+            self.e_sum[self.m_prev] += info["yaw_moment"]
+            self.e_cnt[self.m_prev] += 1
+        if self.sector is not None and sector != self.sector:
+            if info["time"] >= self.start_time:
+                self._update()
+            self.e_sum[:] = 0.0
+            self.e_cnt[:] = 0.0
+        self.sector = sector
+        self.m_prev = m
+        n3 = 3 * self.N
+        offs = np.deg2rad(self.g[[(q + i * self.N) % n3 for i in range(3)]])
+        return self.env.offset_to_action(offs)
