@@ -265,9 +265,13 @@ def reduce_plant(F, G, H, J, order: int | None, dt: float):
     Returns the reduced F, G, H and the Hankel singular values before and after."""
     from slycot import ab09ad
 
+    import warnings
+
     n, m = G.shape
     p = H.shape[0]
-    nr, Ar, Br, Cr, hsv = ab09ad("D", "B", "N", n, m, p, F.copy(), G.copy(), H.copy(), nr=n)
+    with warnings.catch_warnings():  # "order greater than a minimal realisation": expected for nr = n
+        warnings.simplefilter("ignore")
+        nr, Ar, Br, Cr, hsv = ab09ad("D", "B", "N", n, m, p, F.copy(), G.copy(), H.copy(), nr=n)
     hsv = np.asarray(hsv)[:n]
     if order is None or order >= n:
         return F, G, H, hsv, hsv
@@ -476,3 +480,38 @@ class LiftedRCPolicy:
         n3 = 3 * self.N
         offs = np.deg2rad(self.g[[(q + i * self.N) % n3 for i in range(3)]])
         return self.env.offset_to_action(offs)
+
+
+class SimpleRCPolicy(LiftedRCPolicy):
+    """``simple-rc``: the thesis's simplified proportional repetitive controller (sec. 17.3),
+    f_{j+1} = Q_r (Q f_j - k J^T e_j): a gradient (adjoint) learning law with the lifted plant's
+    feed-through J (no Riccati equation, no state estimate), and a robustness filter Q_r = a circular
+    moving average over ``smooth_bins`` azimuth bins times a forgetting factor ``forget``. Options:
+    ``gain`` k [deg per unit scaled error, default 1.0], ``smooth_bins`` (3), ``forget`` (0.999), plus the
+    design options (the J used)."""
+
+    name = "simple-rc"
+
+    def __init__(self, env, *, gain: float = 1.0, smooth_bins: int = 3, forget: float = 0.999, **options):
+        if not (np.isfinite(gain) and 0 < gain <= 10):
+            raise ValueError(f"gain = {gain} is outside the allowed range (0, 10]")
+        if not (isinstance(smooth_bins, (int, np.integer)) and 1 <= smooth_bins <= 20):
+            raise ValueError(f"smooth_bins = {smooth_bins} is outside the allowed range [1, 20]")
+        if not (np.isfinite(forget) and 0.5 <= forget <= 1.0):
+            raise ValueError(f"forget = {forget} is outside the allowed range [0.5, 1]")
+        super().__init__(env, **options)
+        self.gain, self.smooth_bins, self.forget = float(gain), int(smooth_bins), float(forget)
+
+    def _update(self) -> None:
+        e = self._period_error() * self.scale
+        step = -self.gain * (self.d.J.T @ e)           # lifted order
+        g = self.g.copy()
+        g[self._lifted] += step
+        if self.smooth_bins > 1:  # robustness filter over the blade azimuth (circular)
+            k = self.smooth_bins
+            pad = np.concatenate([g[-(k // 2):], g, g[:k - 1 - k // 2]]) if k > 1 else g
+            g = np.convolve(pad, np.ones(k) / k, mode="valid")
+        lim = np.rad2deg(self.max_offset)
+        self.g = np.clip(self.forget * g, -lim, lim)
+        self.e_prev = e
+        self.updates += 1

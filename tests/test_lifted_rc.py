@@ -1,0 +1,143 @@
+"""Lifted repetitive controller: the lifted model against the simulator, the design checks, the thesis's
+design faults, the azimuth-indexed memory, the policies on a short run, bad input."""
+import warnings
+
+import control
+import numpy as np
+import pytest
+
+from baselines.lifted_rc import (DesignOptions, LiftedRCPolicy, SimpleRCPolicy, _difference_operator, design,
+                                 output_feedback)
+from wind_turbine_env.env import WindTurbineWakeEnv
+from wind_turbine_env.evaluation.metrics import damage_equivalent_load
+
+warnings.filterwarnings("ignore", module="slycot")
+
+
+@pytest.fixture(scope="module")
+def d(tmp_path_factory):
+    import os
+    os.environ["WTW_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    return design()
+
+
+def test_design_structure_and_checks(d):
+    assert d.N == 39 and d.l == 1  # one third of a revolution at 20.463 rpm in 25 ms samples
+    assert d.F.shape == (17, 17) and d.J.shape == (39, 117) and d.H.shape == (39, 17)
+    assert d.observable and d.controllable
+    assert d.controllability_sv.min() > 1e-3 * d.controllability_sv.max()  # eq. 16.61 full row rank
+    assert np.all(np.abs(np.linalg.eigvals(d.F)) < 1)  # the collective loop is stable over a period
+    # balanced truncation keeps the leading Hankel singular values
+    k = d.Fr.shape[0]
+    assert k == 8 and np.allclose(d.hsv_reduced, d.hsv[:k], rtol=0.1)
+    assert np.sum(d.hsv[k:]) < 0.02 * d.hsv[0]  # the discarded part (error bound 2 sum) is small
+    assert d.closed_loop_radius < 0.9
+    # J is causal: a pitch change at sample m cannot move the output before the end of step m
+    assert np.allclose(d.J[0, 3:], 0.0)
+
+
+def test_cache_round_trip(d):
+    d2 = design()
+    assert d2.extra.get("cached") and np.array_equal(d2.L, d.L) and d2.N == d.N
+
+
+def test_lifted_model_predicts_the_simulator(d):
+    """A cyclic pitch profile of 0.5 deg over the blade azimuth: the steady periodic yaw moment change
+    predicted by the lifted model, (H (I - F)^-1 G + J) f, matches the nonlinear simulator within 5 %."""
+    N = d.N
+    M = d.H @ np.linalg.solve(np.eye(d.F.shape[0]) - d.F, d.Gp) + d.J
+    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=40)
+    dpsi = 2 * np.pi / 3 / N
+    lifted = np.arange(3 * N).reshape(3, N).T.reshape(-1)
+
+    def run(g):
+        obs, info = env.reset(seed=0, options={"azimuth": 0.0})
+        ys, cnt, m_prev = np.zeros(N), np.zeros(N), None
+        for _ in range(1200):
+            q = int(np.floor(info["azimuth"] % (2 * np.pi) / dpsi + 0.5)) % (3 * N)
+            if m_prev is not None and info["time"] > 15:
+                ys[m_prev] += info["yaw_moment"]
+                cnt[m_prev] += 1
+            m_prev = q % N
+            offs = g[[(q + k * N) % (3 * N) for k in range(3)]]
+            obs, _, _, _, info = env.step(env.offset_to_action(np.deg2rad(offs)))
+        return ys / np.maximum(cnt, 1)
+
+    g = 0.5 * np.sin(np.arange(3 * N) * dpsi + 0.7)
+    meas = run(g) - run(np.zeros(3 * N))
+    pred = M @ g[lifted] * d.options.yaw_ref
+    assert np.max(np.abs(meas - pred)) < 0.05 * np.max(np.abs(pred))
+
+
+def test_thesis_design_faults(d):
+    """The thesis's signs (eq. 16.23/16.29-16.30 with e = y - r) and its continuous-time lqr with the 0.99
+    factor give gains that make the true period-to-period loop unstable; the DARE gain does not."""
+    A, B, C, D = output_feedback(d.Fr, d.Gr, d.Hr, d.J)
+    n = d.Fr.shape[0]
+    At = np.block([[d.Fr, np.zeros((n, d.N))], [-d.Hr, np.eye(d.N)]])
+    Bt = np.vstack([d.Gr, -d.J])
+    Ct, Dt = np.hstack([-d.Hr, np.eye(d.N)]), -d.J
+    Dd = _difference_operator(d.N)
+    R = Dt.T @ Dt + 0.01 * np.eye(3 * d.N) + 0.01 * Dd.T @ Dd
+    Lt, _, _ = control.dlqr(At, Bt, Ct.T @ Ct, 0.5 * (R + R.T), Ct.T @ Dt, method="scipy")
+    radius = lambda L: np.abs(np.linalg.eigvals(A - B @ L)).max()  # noqa: E731
+    assert radius(d.L) < 1 < radius(Lt)
+    At99 = At.copy()
+    At99[n:, n:] *= 0.99
+    Lc, _, _ = control.lqr(At99, Bt, np.eye(At.shape[0]), np.eye(3 * d.N))  # thesis sec. 16.7
+    assert radius(Lc) > 1
+    assert np.abs(np.linalg.eigvals(At - Bt @ Lc)).max() > 1  # unstable even on its own model
+
+
+def test_memory_is_indexed_by_azimuth(d):
+    """At 8 % overspeed some azimuth bins get no sample: the period error is interpolated in azimuth, not
+    shifted in time (the thesis's fixed-length memory needed a constant speed)."""
+    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=10)
+    pol = LiftedRCPolicy(env, design=d, start_time=0.0)
+    seen = []
+    pol._update = lambda: seen.append(pol._period_error())
+    om = 1.08 * env.params.rated_rotor_speed
+    true = lambda psi: 1e5 * np.sin(3 * psi)  # noqa: E731  a 3P yaw pattern
+    psi = 0.0
+    for k in range(200):
+        pol.act(None, {"azimuth": psi, "yaw_moment": true(psi), "time": k * 0.025})
+        psi += om * 0.025
+    assert len(seen) >= 4
+    bins = (np.arange(d.N) + 1) * (2 * np.pi / 3) / d.N  # output m: end of step m
+    for e in seen[1:]:
+        assert np.all(np.isfinite(e)) and np.max(np.abs(e - true(bins))) < 0.1e5
+
+
+@pytest.mark.parametrize("cls, opts", [(LiftedRCPolicy, {}), (SimpleRCPolicy, {})])
+def test_policies_reduce_yaw_on_a_short_run(d, cls, opts):
+    """30 s on thesis-acceptance conditions with a tuning seed (never an acceptance seed 0-4)."""
+    res = {}
+    for name in ("base", "rc"):
+        env = WindTurbineWakeEnv(scenario="thesis-acceptance", episode_duration=30)
+        pol = cls(env, design=d, **opts) if name == "rc" else None
+        obs, info = env.reset(seed=40)
+        ys = []
+        for _ in range(1200):
+            a = pol.act(obs, info) if pol else np.zeros(3, np.float32)
+            obs, r, term, trunc, info = env.step(a)
+            assert not term
+            ys.append(info["yaw_moment"])
+        y = np.array(ys[600:])
+        res[name] = damage_equivalent_load(y, 4, duration=15.0)
+    assert res["rc"] < 0.6 * res["base"]
+
+
+def test_bad_input(d):
+    with pytest.raises(ValueError, match=r"order = 40 is outside the allowed range \[1, 17\]"):
+        design(order=40, cache=False)
+    with pytest.raises(ValueError, match=r"wind_speed"):
+        design(wind_speed=2.0, cache=False)
+    with pytest.raises(ValueError, match=r"unknown objective 'power'; valid: \['yaw', 'thrust'\]"):
+        design(objective="power", cache=False)
+    with pytest.raises(ValueError, match=r"w_delta = 0.0 is outside the allowed range \(0, inf\)"):
+        DesignOptions(w_delta=0.0).validate()
+    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=10)
+    with pytest.raises(ValueError, match=r"unknown lifted-rc option\(s\) \['bogus'\]; valid"):
+        LiftedRCPolicy(env, design=d, bogus=1)
+    with pytest.raises(ValueError, match=r"gain = -1 is outside the allowed range \(0, 10\]"):
+        SimpleRCPolicy(env, design=d, gain=-1)
