@@ -226,11 +226,11 @@ def _wake_at(track, n_wake, t):
 
 
 @njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
-def _turb_at(turb, wnd, t, y, z):
-    """Trilinear interpolation of the frozen turbulence field (periodic in time, clamped in space)."""
+def _wind_ctx(geo, wnd, track, t):
+    """Per-step wind quantities shared by every node (read and divided once per physics step, not per node):
+    wake centre/width/deficit at ``t``, the turbulence time index and weight, inverse grid spacings."""
+    wyc, wzc, wwid, wdef = _wake_at(track, int(wnd[W_n_wake]), t)
     nt = int(wnd[W_turb_nt])
-    ny = int(wnd[W_turb_ny])
-    nz = int(wnd[W_turb_nz])
     xt = t / wnd[W_turb_dt]
     per = nt - 1
     xt = xt - per * math.floor(xt / per)
@@ -238,10 +238,25 @@ def _turb_at(turb, wnd, t, y, z):
     if it >= per:
         it = per - 1
     wt = xt - it
-    xy = (y - wnd[W_turb_y0]) / wnd[W_turb_dy]
-    xz = (z - wnd[W_turb_z0]) / wnd[W_turb_dz]
-    xy = min(max(xy, 0.0), ny - 1.000001)
-    xz = min(max(xz, 0.0), nz - 1.000001)
+    h = geo[G_hub_height]
+    th = geo[G_tower_height]
+    i2w2 = 1.0 / (2.0 * wwid * wwid) if wwid != 0.0 else 0.0
+    return (wnd[W_v_mean], wnd[W_shear_code], wnd[W_shear_exp], wnd[W_shadow] != 0.0, h, th, geo[G_tower_r0],
+            (geo[G_tower_r1] - geo[G_tower_r0]) / th, 1.0 / (8.0 * h * h), wnd[W_wake_code], wyc, wzc, wwid,
+            wdef, i2w2, wnd[W_turb_on] != 0.0, it, wt, wnd[W_turb_y0], 1.0 / wnd[W_turb_dy],
+            wnd[W_turb_z0], 1.0 / wnd[W_turb_dz], wnd[W_turb_ny] - 1.000001, wnd[W_turb_nz] - 1.000001)
+
+
+@njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
+def _turb_at(turb, ctx, y, z):
+    """Trilinear interpolation of the frozen turbulence field (periodic in time, clamped in space);
+    ``ctx`` from :func:`_wind_ctx`."""
+    it = ctx[16]
+    wt = ctx[17]
+    xy = (y - ctx[18]) * ctx[19]
+    xz = (z - ctx[20]) * ctx[21]
+    xy = min(max(xy, 0.0), ctx[22])
+    xz = min(max(xz, 0.0), ctx[23])
     iy = int(xy)
     iz = int(xz)
     wy = xy - iy
@@ -254,13 +269,14 @@ def _turb_at(turb, wnd, t, y, z):
 
 
 @njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
-def _free_wind(geo, wnd, shear, track, turb, noise, t, k, i, y, z, x_up, wyc, wzc, wwid, wdef, noise_on):
-    """V_F (eq. 4.1) at rotor-plane point (y, z) [m from hub], x_up [m] upwind of the tower axis."""
-    vm = wnd[W_v_mean]
-    h = geo[G_hub_height]
+def _free_wind(ctx, shear, turb, noise, k, i, y, z, x_up, noise_on):
+    """V_F (eq. 4.1) at rotor-plane point (y, z) [m from hub], x_up [m] upwind of the tower axis;
+    ``ctx`` from :func:`_wind_ctx`."""
+    vm = ctx[0]
+    sc = ctx[1]
+    al = ctx[2]
+    h = ctx[4]
     v = vm
-    sc = wnd[W_shear_code]
-    al = wnd[W_shear_exp]
     if sc != 0.0:  # power law eq. 4.4 or Taylor form eq. 4.6, tabulated in z (see shear_table)
         xs = (z - SHEAR_Z0) * SHEAR_INV_DZ
         js = int(xs)
@@ -270,28 +286,28 @@ def _free_wind(geo, wnd, shear, track, turb, noise, t, k, i, y, z, x_up, wyc, wz
             js = SHEAR_N - 2
         ws = xs - js
         v = vm * (shear[js] + ws * (shear[js + 1] - shear[js]))
-    if wnd[W_shadow] != 0.0 and z < 0.0 and z + h < geo[G_tower_height]:  # eq. 4.7-4.8, lower half
+    if ctx[3] and z < 0.0 and z + h < ctx[5]:  # eq. 4.7-4.8, lower half
         zabs = z + h
-        rt = geo[G_tower_r0] + (geo[G_tower_r1] - geo[G_tower_r0]) * zabs / geo[G_tower_height]
+        rt = ctx[6] + ctx[7] * zabs
         r2 = y * y + z * z
-        mt = 1.0 + al * (al - 1.0) * r2 / (8.0 * h * h) if sc != 0.0 else 1.0
+        mt = 1.0 + al * (al - 1.0) * r2 * ctx[8] if sc != 0.0 else 1.0
         d = y * y + x_up * x_up
         v += vm * mt * rt * rt * (y * y - x_up * x_up) / (d * d)
-    wc = wnd[W_wake_code]
+    wc = ctx[9]
     shape = 0.0
     if wc == 1.0:  # Gaussian wake in metres (eq. 4.10 made dimensionally consistent)
-        dy = y - wyc
-        dz = z - wzc
-        shape = math.exp(-(dy * dy + dz * dz) / (2.0 * wwid * wwid))
-        v -= wdef * shape
+        dy = y - ctx[10]
+        dz = z - ctx[11]
+        shape = math.exp(-(dy * dy + dz * dz) * ctx[14])
+        v -= ctx[13] * shape
     elif wc == 2.0:  # circular wake, eq. 4.9
-        dy = y - wyc
-        dz = z - wzc
-        if dy * dy + dz * dz <= wwid * wwid:
+        dy = y - ctx[10]
+        dz = z - ctx[11]
+        if dy * dy + dz * dz <= ctx[12] * ctx[12]:
             shape = 1.0
-            v -= wdef
-    if wnd[W_turb_on] != 0.0:
-        v += _turb_at(turb, wnd, t, y, z)
+            v -= ctx[13]
+    if ctx[15]:
+        v += _turb_at(turb, ctx, y, z)
     if noise_on:  # white noise held over white_hold (values cached per hold interval)
         v += noise[0, k, i]
         if shape > 0.0:
@@ -325,7 +341,7 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
     tol = geo[G_bem_tol]
     omega = x[IWR]
     vt = x[IDXT]
-    wyc, wzc, wwid, wdef = _wake_at(track, int(wnd[W_n_wake]), t)
+    ctx = _wind_ctx(geo, wnd, track, t)
     noise_on = wnd[W_white_std] > 0.0 or wnd[W_wake_turb_std] > 0.0
     if noise_on:
         hold_idx = int(t / wnd[W_white_hold] + 1e-9)
@@ -366,8 +382,7 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
             y = -reff * sp
             z = reff * cp * cg
             xpos = -loh + reff * cp * sg + wdef_i * cg  # downwind of the yaw axis [m]
-            vf = _free_wind(geo, wnd, shear, track, turb, noise, t, k, i, y, z, -xpos,
-                            wyc, wzc, wwid, wdef, noise_on)
+            vf = _free_wind(ctx, shear, turb, noise, k, i, y, z, -xpos, noise_on)
             vx = vf * cg - vt - phig * dq  # eq. 5.18 / 5.19 (structural velocities)
             if tip:
                 vx *= cth
@@ -603,13 +618,15 @@ def advance(n_sub, geo, r, w, chord, twist, afi, fixed, fweight, melem, cl_tab, 
                 clear = min(clear, math.sqrt(xtip * xtip + ytip * ytip) - rt)
         o[O_tip_clearance] = clear
         vfree = wnd[W_v_mean]
-        wyc, wzc, wwid, wdef = _wake_at(track, int(wnd[W_n_wake]), time[b])
+        ctx = _wind_ctx(geo, wnd, track, time[b])
+        wyc = ctx[10]
+        wzc = ctx[11]
         if wnd[W_wake_code] == 1.0:
-            vfree -= wdef * math.exp(-(wyc * wyc + wzc * wzc) / (2.0 * wwid * wwid))
-        elif wnd[W_wake_code] == 2.0 and wyc * wyc + wzc * wzc <= wwid * wwid:
-            vfree -= wdef
-        if wnd[W_turb_on] != 0.0:
-            vfree += _turb_at(turb, wnd, time[b], 0.0, 0.0)
+            vfree -= ctx[13] * math.exp(-(wyc * wyc + wzc * wzc) * ctx[14])
+        elif wnd[W_wake_code] == 2.0 and wyc * wyc + wzc * wzc <= ctx[12] * ctx[12]:
+            vfree -= ctx[13]
+        if ctx[15]:
+            vfree += _turb_at(turb, ctx, 0.0, 0.0)
         o[O_hub_wind] = vfree
         o[O_dt_torsion] = xb[ITD]
         o[O_wake_y] = wyc
