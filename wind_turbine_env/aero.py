@@ -37,7 +37,9 @@ TWO_PI = 2.0 * math.pi
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}  # fastmath without nnan/ninf: NaN checks stay valid
 # The kernel functions are compiled with ``_nrt=False``: they never allocate, and without the numba runtime
 # the (atomic) reference counting of every array argument of the inlined helpers disappears from the
-# per-node loop (it was about a quarter of the kernel's time).
+# per-node loop (it was about a quarter of the kernel's time). ``error_model="numpy"`` drops the
+# division-by-zero checks (and their exception paths) from every division: a zero divisor gives inf/NaN,
+# which the kernel's non-finite state check reports.
 
 # Prandtl factor g(f) = 2/pi acos(exp(-f)) tabulated against s = sqrt(f) (smooth in s; g ~ (2/pi) sqrt(2) s
 # near 0), 0 <= s <= 5 (g(25) = 1 - 9e-12); linear interpolation error < 1e-6.
@@ -48,7 +50,7 @@ _PR_INV = 1.0 / _PR_DS
 _PR_N = PRANDTL_TABLE.size
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def prandtl(f):
     """Prandtl loss factor 2/pi acos(exp(-f)) for f >= 0 (table lookup, see PRANDTL_TABLE)."""
     x = math.sqrt(f) * _PR_INV
@@ -59,7 +61,7 @@ def prandtl(f):
     return PRANDTL_TABLE[i] + w * (PRANDTL_TABLE[i + 1] - PRANDTL_TABLE[i])
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def polar_lookup(cl_tab, cd_tab, af, alpha0, inv_dalpha, alpha):
     """Linear interpolation of (Cl, Cd) of airfoil ``af`` at ``alpha`` [rad] (wrapped to [-pi, pi))."""
     if alpha >= math.pi or alpha < -math.pi:
@@ -76,7 +78,7 @@ def polar_lookup(cl_tab, cd_tab, af, alpha0, inv_dalpha, alpha):
             cd_tab[af, i] + w * (cd_tab[af, i + 1] - cd_tab[af, i]))
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
                  n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag):
     """Ning's residual R(phi) and the induction factors at ``phi``.
@@ -131,14 +133,14 @@ def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_d
     return res * vx, a, ap, cl, cd, s, c
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def _res(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
          n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag):
     return bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
                         n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag)[0]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def bem_solve(vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
               n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag, tol):
     """Bracketed solve of R(phi) = 0 with guaranteed convergence (Ning 2014).
@@ -195,7 +197,7 @@ def bem_solve(vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
     return math.nan
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def element_loads(phi, vx, vy, a, ap, cl, cd, chord, dr, rho, bem):
     """Thrust and rotational force of one element [N] (eq. 5.4-5.7, times dr).
 

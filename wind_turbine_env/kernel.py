@@ -194,7 +194,7 @@ TWO_PI = 2.0 * math.pi
 THIRD = TWO_PI / 3.0  # blade k (k = 1, 2, 3) azimuth = psi + 2 pi (k - 1) / 3
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _mix(z):
     """splitmix64 finaliser (counter-based RNG: same numbers whatever the batch or step size)."""
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
@@ -202,7 +202,7 @@ def _mix(z):
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def _gauss(seed, a, b):
     """Standard normal number from the counter (seed, a, b) (Box-Muller on two splitmix64 draws)."""
     h1 = _mix(np.uint64(seed) + np.uint64(a) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(b) * np.uint64(0xD1B54A32D192ED03))
@@ -212,7 +212,7 @@ def _gauss(seed, a, b):
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(TWO_PI * u2)
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def _wake_at(track, n_wake, t):
     x = t / WAKE_DT
     i = int(x)
@@ -225,7 +225,7 @@ def _wake_at(track, n_wake, t):
             track[i, 2] + w * (track[i + 1, 2] - track[i, 2]), track[i, 3] + w * (track[i + 1, 3] - track[i, 3]))
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def _wind_ctx(geo, wnd, track, t):
     """Per-step wind quantities shared by every node (read and divided once per physics step, not per node):
     wake centre/width/deficit at ``t``, the turbulence time index and weight, inverse grid spacings."""
@@ -247,7 +247,7 @@ def _wind_ctx(geo, wnd, track, t):
             wnd[W_turb_z0], 1.0 / wnd[W_turb_dz], wnd[W_turb_ny] - 1.000001, wnd[W_turb_nz] - 1.000001)
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def _turb_at(turb, ctx, y, z):
     """Trilinear interpolation of the frozen turbulence field (periodic in time, clamped in space);
     ``ctx`` from :func:`_wind_ctx`."""
@@ -268,7 +268,7 @@ def _turb_at(turb, ctx, y, z):
     return v0 + wt * (v1 - v0)
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def _free_wind(ctx, shear, turb, noise, k, i, y, z, x_up, noise_on):
     """V_F (eq. 4.1) at rotor-plane point (y, z) [m from hub], x_up [m] upwind of the tower axis;
     ``ctx`` from :func:`_wind_ctx`."""
@@ -315,7 +315,7 @@ def _free_wind(ctx, shear, turb, noise, k, i, y, z, x_up, noise_on):
     return v
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST)
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
 def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, wnd, shear, track, turb, seed,
                noise, noise_idx, x, beta, phis, derv, t, refresh, acc, elem_out):
     """Wind and aerodynamics of turbine ``b`` at its current state; fills ``acc`` (per-blade sums):
@@ -467,7 +467,7 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
     return resmax
 
 
-@njit(cache=True, _nrt=False, fastmath=FAST)
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
 def advance(n_sub, geo, r, w, chord, twist, afi, fixed, fweight, melem, cl_tab, cd_tab, ad, bd, minv, kmat, cmat,
             wind, shears, tracks, turbs, seeds, noises, noise_idx, x, beta, tau_g, phis, derv, time, energy,
             beta_ref, tau_ref, out, status, acc, u, xn, elem_out):
