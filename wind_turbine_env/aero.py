@@ -53,7 +53,13 @@ _PR_N = PRANDTL_TABLE.size
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def prandtl(f):
     """Prandtl loss factor 2/pi acos(exp(-f)) for f >= 0 (table lookup, see PRANDTL_TABLE)."""
-    x = math.sqrt(f) * _PR_INV
+    return prandtl_sqrt(math.sqrt(f))
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def prandtl_sqrt(sf):
+    """:func:`prandtl` of f = sf^2 (the table's abscissa is sqrt(f))."""
+    x = sf * _PR_INV
     if x >= _PR_N - 1:
         return 1.0
     i = int(x)
@@ -79,6 +85,16 @@ def polar_lookup(cl_tab, cd_tab, af, alpha0, inv_dalpha, alpha):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def sincos_step(s, c, d):
+    """(sin, cos) of phi + d from s = sin phi, c = cos phi for a small step |d| <= 0.05 (angle addition with
+    the Taylor series of sin d and cos d to d^7 and d^8: truncation error below 1e-17, i.e. round-off)."""
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    return s * cd + c * sd, c * cd - s * sd
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
                  n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag):
     """Ning's residual R(phi) and the induction factors at ``phi``.
@@ -86,8 +102,14 @@ def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_d
     Returns (R, a, ap, cl, cd, sin phi, cos phi). ``theta`` = pitch + twist [rad]; ``vx``, ``vy`` [m/s];
     radii [m]. The Prandtl factors use :func:`prandtl`.
     """
-    s = math.sin(phi)
-    c = math.cos(phi)
+    return bem_residual_sc(phi, math.sin(phi), math.cos(phi), vx, vy, r, chord, theta, af, cl_tab, cd_tab,
+                           alpha0, inv_dalpha, n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def bem_residual_sc(phi, s, c, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
+                    n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag):
+    """:func:`bem_residual` with ``s`` = sin phi and ``c`` = cos phi given (e.g. from :func:`sincos_step`)."""
     cl, cd = polar_lookup(cl_tab, cd_tab, af, alpha0, inv_dalpha, phi - theta)
     if induction_drag:
         cn = cl * c + cd * s
@@ -99,10 +121,13 @@ def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_d
     if sabs < 1e-12:
         sabs = 1e-12
     f = 1.0
+    # sqrt(f) of the Prandtl exponents as sqrt(geometry) / sqrt(|sin phi|): one root and one division on
+    # the phi-dependent path (the geometric roots do not depend on phi)
+    isq = 1.0 / math.sqrt(sabs)
     if tip_loss:
-        f *= prandtl(0.5 * n_blades * (r_tip - r) / (r * sabs))
+        f *= prandtl_sqrt(math.sqrt(0.5 * n_blades * (r_tip - r) / r) * isq)
     if hub_loss:
-        f *= prandtl(0.5 * n_blades * (r - r_hub) / (r_hub * sabs))
+        f *= prandtl_sqrt(math.sqrt(0.5 * n_blades * (r - r_hub) / r_hub) * isq)
     if f < 1e-12:
         f = 1e-12
     sigma_p = n_blades * chord / (TWO_PI * r)
@@ -129,8 +154,10 @@ def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_d
     if abs(kp - 1.0) < 1e-9:
         return 1.0, a, 0.0, cl, cd, s, c
     ap = kp / (1.0 - kp)
-    res = s / (vx * (1.0 - a)) - c / (vy * (1.0 + ap))
-    return res * vx, a, ap, cl, cd, s, c
+    # vx R = vx (sin phi / (vx (1 - a)) - cos phi / (vy (1 + a'))), over one common denominator
+    am = 1.0 - a
+    pp = vy * (1.0 + ap)
+    return (s * pp - c * vx * am) / (am * pp), a, ap, cl, cd, s, c
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")

@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .aero import FAST, bem_residual, bem_solve, polar_lookup
+from .aero import FAST, bem_residual, bem_residual_sc, bem_solve, polar_lookup, sincos_step
 
 # ---- state indices
 IQ, IXT, IDQ, IDXT, IWR, IWG, ITD, IPSI = 0, 3, 4, 7, 8, 9, 10, 11
@@ -419,9 +419,12 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
                 dd = derv[b, k, i]
                 if abs(res) > 1e-4 and dd != 0.0 and abs(res / dd) < 0.05:
                     # large change since the last step (e.g. a white-noise jump): one more chord iteration
-                    ph = ph - res / dd
-                    res, a, ap, cl, cd, s, c = bem_residual(ph, vx, vy, ri, chord[i], theta, af, cl_tab, cd_tab,
-                                                            a0, ida, 3, r_tip, r_hub, tipl, hubl, indd)
+                    # (sin, cos of the small step by angle addition instead of two library calls)
+                    d = -res / dd
+                    ph = ph + d
+                    s, c = sincos_step(s, c, d)
+                    res, a, ap, cl, cd, s, c = bem_residual_sc(ph, s, c, vx, vy, ri, chord[i], theta, af, cl_tab,
+                                                               cd_tab, a0, ida, 3, r_tip, r_hub, tipl, hubl, indd)
                 if abs(res) > resmax:
                     resmax = abs(res)
                 # continuation: one chord-Newton update towards the root for the next step
