@@ -37,9 +37,10 @@ def run(sim, st, op, duration):
     sim.step(st, pr, tr)  # compile / load cache
     steps = int(round(duration / sim.config.control_dt))
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for _ in range(steps):
         sim.step(st, pr, tr)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def main(argv=None) -> int:
@@ -52,14 +53,16 @@ def main(argv=None) -> int:
     p = load_turbine()
     op = trim(p, 15.0)
     sim, st, tw = make(p, 1, a.duration, op)
-    wall = run(sim, st, op, a.duration)
+    wall, cpu = run(sim, st, op, a.duration)
     print(f"single turbine: {a.duration:g} s simulated in {wall:.2f} s wall -> real-time factor {a.duration / wall:.0f}x "
           f"(wind generation {tw:.2f} s, once per episode)")
+    print(f"    process CPU time {cpu:.2f} s -> {a.duration / cpu:.0f}x (not slowed by other processes on the core)")
     sim, st, tw = make(p, a.batch, a.duration, op)
     bd = a.batch_steps_duration or a.duration
-    wall = run(sim, st, op, bd)
+    wall, cpu = run(sim, st, op, bd)
     print(f"batch of {a.batch}: {a.batch * bd:g} turbine-seconds in {wall:.2f} s wall -> aggregate "
           f"real-time factor {a.batch * bd / wall:.0f}x (wind generation {tw:.1f} s)")
+    print(f"    process CPU time {cpu:.2f} s -> {a.batch * bd / cpu:.0f}x")
     print(f"peak resident memory: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     return 0
 
