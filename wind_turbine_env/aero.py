@@ -35,6 +35,11 @@ from numba import njit
 AERO_MODELS = {"blade-element": 0, "bem": 1}
 TWO_PI = 2.0 * math.pi
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}  # fastmath without nnan/ninf: NaN checks stay valid
+# The kernel functions are compiled with ``_nrt=False``: they never allocate, and without the numba runtime
+# the (atomic) reference counting of every array argument of the inlined helpers disappears from the
+# per-node loop (it was about a quarter of the kernel's time). ``error_model="numpy"`` drops the
+# division-by-zero checks (and their exception paths) from every division: a zero divisor gives inf/NaN,
+# which the kernel's non-finite state check reports.
 
 # Prandtl factor g(f) = 2/pi acos(exp(-f)) tabulated against s = sqrt(f) (smooth in s; g ~ (2/pi) sqrt(2) s
 # near 0), 0 <= s <= 5 (g(25) = 1 - 9e-12); linear interpolation error < 1e-6.
@@ -45,10 +50,16 @@ _PR_INV = 1.0 / _PR_DS
 _PR_N = PRANDTL_TABLE.size
 
 
-@njit(cache=True, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def prandtl(f):
     """Prandtl loss factor 2/pi acos(exp(-f)) for f >= 0 (table lookup, see PRANDTL_TABLE)."""
-    x = math.sqrt(f) * _PR_INV
+    return prandtl_sqrt(math.sqrt(f))
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def prandtl_sqrt(sf):
+    """:func:`prandtl` of f = sf^2 (the table's abscissa is sqrt(f))."""
+    x = sf * _PR_INV
     if x >= _PR_N - 1:
         return 1.0
     i = int(x)
@@ -56,7 +67,7 @@ def prandtl(f):
     return PRANDTL_TABLE[i] + w * (PRANDTL_TABLE[i + 1] - PRANDTL_TABLE[i])
 
 
-@njit(cache=True, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def polar_lookup(cl_tab, cd_tab, af, alpha0, inv_dalpha, alpha):
     """Linear interpolation of (Cl, Cd) of airfoil ``af`` at ``alpha`` [rad] (wrapped to [-pi, pi))."""
     if alpha >= math.pi or alpha < -math.pi:
@@ -73,7 +84,17 @@ def polar_lookup(cl_tab, cd_tab, af, alpha0, inv_dalpha, alpha):
             cd_tab[af, i] + w * (cd_tab[af, i + 1] - cd_tab[af, i]))
 
 
-@njit(cache=True, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def sincos_step(s, c, d):
+    """(sin, cos) of phi + d from s = sin phi, c = cos phi for a small step |d| <= 0.05 (angle addition with
+    the Taylor series of sin d and cos d to d^7 and d^8: truncation error below 1e-17, i.e. round-off)."""
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    return s * cd + c * sd, c * cd - s * sd
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
                  n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag):
     """Ning's residual R(phi) and the induction factors at ``phi``.
@@ -81,8 +102,14 @@ def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_d
     Returns (R, a, ap, cl, cd, sin phi, cos phi). ``theta`` = pitch + twist [rad]; ``vx``, ``vy`` [m/s];
     radii [m]. The Prandtl factors use :func:`prandtl`.
     """
-    s = math.sin(phi)
-    c = math.cos(phi)
+    return bem_residual_sc(phi, math.sin(phi), math.cos(phi), vx, vy, r, chord, theta, af, cl_tab, cd_tab,
+                           alpha0, inv_dalpha, n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def bem_residual_sc(phi, s, c, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
+                    n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag):
+    """:func:`bem_residual` with ``s`` = sin phi and ``c`` = cos phi given (e.g. from :func:`sincos_step`)."""
     cl, cd = polar_lookup(cl_tab, cd_tab, af, alpha0, inv_dalpha, phi - theta)
     if induction_drag:
         cn = cl * c + cd * s
@@ -94,10 +121,13 @@ def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_d
     if sabs < 1e-12:
         sabs = 1e-12
     f = 1.0
+    # sqrt(f) of the Prandtl exponents as sqrt(geometry) / sqrt(|sin phi|): one root and one division on
+    # the phi-dependent path (the geometric roots do not depend on phi)
+    isq = 1.0 / math.sqrt(sabs)
     if tip_loss:
-        f *= prandtl(0.5 * n_blades * (r_tip - r) / (r * sabs))
+        f *= prandtl_sqrt(math.sqrt(0.5 * n_blades * (r_tip - r) / r) * isq)
     if hub_loss:
-        f *= prandtl(0.5 * n_blades * (r - r_hub) / (r_hub * sabs))
+        f *= prandtl_sqrt(math.sqrt(0.5 * n_blades * (r - r_hub) / r_hub) * isq)
     if f < 1e-12:
         f = 1e-12
     sigma_p = n_blades * chord / (TWO_PI * r)
@@ -124,18 +154,20 @@ def bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_d
     if abs(kp - 1.0) < 1e-9:
         return 1.0, a, 0.0, cl, cd, s, c
     ap = kp / (1.0 - kp)
-    res = s / (vx * (1.0 - a)) - c / (vy * (1.0 + ap))
-    return res * vx, a, ap, cl, cd, s, c
+    # vx R = vx (sin phi / (vx (1 - a)) - cos phi / (vy (1 + a'))), over one common denominator
+    am = 1.0 - a
+    pp = vy * (1.0 + ap)
+    return (s * pp - c * vx * am) / (am * pp), a, ap, cl, cd, s, c
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def _res(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
          n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag):
     return bem_residual(phi, vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
                         n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag)[0]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def bem_solve(vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
               n_blades, r_tip, r_hub, tip_loss, hub_loss, induction_drag, tol):
     """Bracketed solve of R(phi) = 0 with guaranteed convergence (Ning 2014).
@@ -192,7 +224,7 @@ def bem_solve(vx, vy, r, chord, theta, af, cl_tab, cd_tab, alpha0, inv_dalpha,
     return math.nan
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, error_model="numpy")
 def element_loads(phi, vx, vy, a, ap, cl, cd, chord, dr, rho, bem):
     """Thrust and rotational force of one element [N] (eq. 5.4-5.7, times dr).
 

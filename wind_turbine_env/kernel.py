@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .aero import FAST, bem_residual, bem_solve, polar_lookup
+from .aero import FAST, bem_residual, bem_residual_sc, bem_solve, polar_lookup, sincos_step
 
 # ---- state indices
 IQ, IXT, IDQ, IDXT, IWR, IWG, ITD, IPSI = 0, 3, 4, 7, 8, 9, 10, 11
@@ -194,7 +194,7 @@ TWO_PI = 2.0 * math.pi
 THIRD = TWO_PI / 3.0  # blade k (k = 1, 2, 3) azimuth = psi + 2 pi (k - 1) / 3
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _mix(z):
     """splitmix64 finaliser (counter-based RNG: same numbers whatever the batch or step size)."""
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
@@ -202,7 +202,7 @@ def _mix(z):
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def _gauss(seed, a, b):
     """Standard normal number from the counter (seed, a, b) (Box-Muller on two splitmix64 draws)."""
     h1 = _mix(np.uint64(seed) + np.uint64(a) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(b) * np.uint64(0xD1B54A32D192ED03))
@@ -212,7 +212,7 @@ def _gauss(seed, a, b):
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(TWO_PI * u2)
 
 
-@njit(cache=True, fastmath=FAST, inline="always")
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def _wake_at(track, n_wake, t):
     x = t / WAKE_DT
     i = int(x)
@@ -225,12 +225,12 @@ def _wake_at(track, n_wake, t):
             track[i, 2] + w * (track[i + 1, 2] - track[i, 2]), track[i, 3] + w * (track[i + 1, 3] - track[i, 3]))
 
 
-@njit(cache=True, fastmath=FAST, inline="always")
-def _turb_at(turb, wnd, t, y, z):
-    """Trilinear interpolation of the frozen turbulence field (periodic in time, clamped in space)."""
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def _wind_ctx(geo, wnd, track, t):
+    """Per-step wind quantities shared by every node (read and divided once per physics step, not per node):
+    wake centre/width/deficit at ``t``, the turbulence time index and weight, inverse grid spacings."""
+    wyc, wzc, wwid, wdef = _wake_at(track, int(wnd[W_n_wake]), t)
     nt = int(wnd[W_turb_nt])
-    ny = int(wnd[W_turb_ny])
-    nz = int(wnd[W_turb_nz])
     xt = t / wnd[W_turb_dt]
     per = nt - 1
     xt = xt - per * math.floor(xt / per)
@@ -238,10 +238,25 @@ def _turb_at(turb, wnd, t, y, z):
     if it >= per:
         it = per - 1
     wt = xt - it
-    xy = (y - wnd[W_turb_y0]) / wnd[W_turb_dy]
-    xz = (z - wnd[W_turb_z0]) / wnd[W_turb_dz]
-    xy = min(max(xy, 0.0), ny - 1.000001)
-    xz = min(max(xz, 0.0), nz - 1.000001)
+    h = geo[G_hub_height]
+    th = geo[G_tower_height]
+    i2w2 = 1.0 / (2.0 * wwid * wwid) if wwid != 0.0 else 0.0
+    return (wnd[W_v_mean], wnd[W_shear_code], wnd[W_shear_exp], wnd[W_shadow] != 0.0, h, th, geo[G_tower_r0],
+            (geo[G_tower_r1] - geo[G_tower_r0]) / th, 1.0 / (8.0 * h * h), wnd[W_wake_code], wyc, wzc, wwid,
+            wdef, i2w2, wnd[W_turb_on] != 0.0, it, wt, wnd[W_turb_y0], 1.0 / wnd[W_turb_dy],
+            wnd[W_turb_z0], 1.0 / wnd[W_turb_dz], wnd[W_turb_ny] - 1.000001, wnd[W_turb_nz] - 1.000001)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def _turb_at(turb, ctx, y, z):
+    """Trilinear interpolation of the frozen turbulence field (periodic in time, clamped in space);
+    ``ctx`` from :func:`_wind_ctx`."""
+    it = ctx[16]
+    wt = ctx[17]
+    xy = (y - ctx[18]) * ctx[19]
+    xz = (z - ctx[20]) * ctx[21]
+    xy = min(max(xy, 0.0), ctx[22])
+    xz = min(max(xz, 0.0), ctx[23])
     iy = int(xy)
     iz = int(xz)
     wy = xy - iy
@@ -253,14 +268,15 @@ def _turb_at(turb, wnd, t, y, z):
     return v0 + wt * (v1 - v0)
 
 
-@njit(cache=True, fastmath=FAST, inline="always")
-def _free_wind(geo, wnd, shear, track, turb, noise, t, k, i, y, z, x_up, wyc, wzc, wwid, wdef, noise_on):
-    """V_F (eq. 4.1) at rotor-plane point (y, z) [m from hub], x_up [m] upwind of the tower axis."""
-    vm = wnd[W_v_mean]
-    h = geo[G_hub_height]
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def _free_wind(ctx, shear, turb, noise, k, i, y, z, x_up, noise_on):
+    """V_F (eq. 4.1) at rotor-plane point (y, z) [m from hub], x_up [m] upwind of the tower axis;
+    ``ctx`` from :func:`_wind_ctx`."""
+    vm = ctx[0]
+    sc = ctx[1]
+    al = ctx[2]
+    h = ctx[4]
     v = vm
-    sc = wnd[W_shear_code]
-    al = wnd[W_shear_exp]
     if sc != 0.0:  # power law eq. 4.4 or Taylor form eq. 4.6, tabulated in z (see shear_table)
         xs = (z - SHEAR_Z0) * SHEAR_INV_DZ
         js = int(xs)
@@ -270,28 +286,28 @@ def _free_wind(geo, wnd, shear, track, turb, noise, t, k, i, y, z, x_up, wyc, wz
             js = SHEAR_N - 2
         ws = xs - js
         v = vm * (shear[js] + ws * (shear[js + 1] - shear[js]))
-    if wnd[W_shadow] != 0.0 and z < 0.0 and z + h < geo[G_tower_height]:  # eq. 4.7-4.8, lower half
+    if ctx[3] and z < 0.0 and z + h < ctx[5]:  # eq. 4.7-4.8, lower half
         zabs = z + h
-        rt = geo[G_tower_r0] + (geo[G_tower_r1] - geo[G_tower_r0]) * zabs / geo[G_tower_height]
+        rt = ctx[6] + ctx[7] * zabs
         r2 = y * y + z * z
-        mt = 1.0 + al * (al - 1.0) * r2 / (8.0 * h * h) if sc != 0.0 else 1.0
+        mt = 1.0 + al * (al - 1.0) * r2 * ctx[8] if sc != 0.0 else 1.0
         d = y * y + x_up * x_up
         v += vm * mt * rt * rt * (y * y - x_up * x_up) / (d * d)
-    wc = wnd[W_wake_code]
+    wc = ctx[9]
     shape = 0.0
     if wc == 1.0:  # Gaussian wake in metres (eq. 4.10 made dimensionally consistent)
-        dy = y - wyc
-        dz = z - wzc
-        shape = math.exp(-(dy * dy + dz * dz) / (2.0 * wwid * wwid))
-        v -= wdef * shape
+        dy = y - ctx[10]
+        dz = z - ctx[11]
+        shape = math.exp(-(dy * dy + dz * dz) * ctx[14])
+        v -= ctx[13] * shape
     elif wc == 2.0:  # circular wake, eq. 4.9
-        dy = y - wyc
-        dz = z - wzc
-        if dy * dy + dz * dz <= wwid * wwid:
+        dy = y - ctx[10]
+        dz = z - ctx[11]
+        if dy * dy + dz * dz <= ctx[12] * ctx[12]:
             shape = 1.0
-            v -= wdef
-    if wnd[W_turb_on] != 0.0:
-        v += _turb_at(turb, wnd, t, y, z)
+            v -= ctx[13]
+    if ctx[15]:
+        v += _turb_at(turb, ctx, y, z)
     if noise_on:  # white noise held over white_hold (values cached per hold interval)
         v += noise[0, k, i]
         if shape > 0.0:
@@ -299,7 +315,7 @@ def _free_wind(geo, wnd, shear, track, turb, noise, t, k, i, y, z, x_up, wyc, wz
     return v
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
 def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, wnd, shear, track, turb, seed,
                noise, noise_idx, x, beta, phis, derv, t, refresh, acc, elem_out):
     """Wind and aerodynamics of turbine ``b`` at its current state; fills ``acc`` (per-blade sums):
@@ -325,7 +341,7 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
     tol = geo[G_bem_tol]
     omega = x[IWR]
     vt = x[IDXT]
-    wyc, wzc, wwid, wdef = _wake_at(track, int(wnd[W_n_wake]), t)
+    ctx = _wind_ctx(geo, wnd, track, t)
     noise_on = wnd[W_white_std] > 0.0 or wnd[W_wake_turb_std] > 0.0
     if noise_on:
         hold_idx = int(t / wnd[W_white_hold] + 1e-9)
@@ -366,8 +382,7 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
             y = -reff * sp
             z = reff * cp * cg
             xpos = -loh + reff * cp * sg + wdef_i * cg  # downwind of the yaw axis [m]
-            vf = _free_wind(geo, wnd, shear, track, turb, noise, t, k, i, y, z, -xpos,
-                            wyc, wzc, wwid, wdef, noise_on)
+            vf = _free_wind(ctx, shear, turb, noise, k, i, y, z, -xpos, noise_on)
             vx = vf * cg - vt - phig * dq  # eq. 5.18 / 5.19 (structural velocities)
             if tip:
                 vx *= cth
@@ -404,9 +419,12 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
                 dd = derv[b, k, i]
                 if abs(res) > 1e-4 and dd != 0.0 and abs(res / dd) < 0.05:
                     # large change since the last step (e.g. a white-noise jump): one more chord iteration
-                    ph = ph - res / dd
-                    res, a, ap, cl, cd, s, c = bem_residual(ph, vx, vy, ri, chord[i], theta, af, cl_tab, cd_tab,
-                                                            a0, ida, 3, r_tip, r_hub, tipl, hubl, indd)
+                    # (sin, cos of the small step by angle addition instead of two library calls)
+                    d = -res / dd
+                    ph = ph + d
+                    s, c = sincos_step(s, c, d)
+                    res, a, ap, cl, cd, s, c = bem_residual_sc(ph, s, c, vx, vy, ri, chord[i], theta, af, cl_tab,
+                                                               cd_tab, a0, ida, 3, r_tip, r_hub, tipl, hubl, indd)
                 if abs(res) > resmax:
                     resmax = abs(res)
                 # continuation: one chord-Newton update towards the root for the next step
@@ -452,7 +470,7 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
     return resmax
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
 def advance(n_sub, geo, r, w, chord, twist, afi, fixed, fweight, melem, cl_tab, cd_tab, ad, bd, minv, kmat, cmat,
             wind, shears, tracks, turbs, seeds, noises, noise_idx, x, beta, tau_g, phis, derv, time, energy,
             beta_ref, tau_ref, out, status, acc, u, xn, elem_out):
@@ -603,13 +621,15 @@ def advance(n_sub, geo, r, w, chord, twist, afi, fixed, fweight, melem, cl_tab, 
                 clear = min(clear, math.sqrt(xtip * xtip + ytip * ytip) - rt)
         o[O_tip_clearance] = clear
         vfree = wnd[W_v_mean]
-        wyc, wzc, wwid, wdef = _wake_at(track, int(wnd[W_n_wake]), time[b])
+        ctx = _wind_ctx(geo, wnd, track, time[b])
+        wyc = ctx[10]
+        wzc = ctx[11]
         if wnd[W_wake_code] == 1.0:
-            vfree -= wdef * math.exp(-(wyc * wyc + wzc * wzc) / (2.0 * wwid * wwid))
-        elif wnd[W_wake_code] == 2.0 and wyc * wyc + wzc * wzc <= wwid * wwid:
-            vfree -= wdef
-        if wnd[W_turb_on] != 0.0:
-            vfree += _turb_at(turb, wnd, time[b], 0.0, 0.0)
+            vfree -= ctx[13] * math.exp(-(wyc * wyc + wzc * wzc) * ctx[14])
+        elif wnd[W_wake_code] == 2.0 and wyc * wyc + wzc * wzc <= ctx[12] * ctx[12]:
+            vfree -= ctx[13]
+        if ctx[15]:
+            vfree += _turb_at(turb, ctx, 0.0, 0.0)
         o[O_hub_wind] = vfree
         o[O_dt_torsion] = xb[ITD]
         o[O_wake_y] = wyc
