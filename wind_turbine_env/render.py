@@ -14,12 +14,11 @@ from . import kernel as K
 @njit(cache=True)
 def _field(geo, wnd, shear, track, turb, t, ys, zs, x_up, out):
     noise = np.zeros((2, 3, 1))
-    wyc, wzc, wwid, wdef = K._wake_at(track, int(wnd[K.W_n_wake]), t)
+    ctx = K._wind_ctx(geo, wnd, track, t)
     for a in range(zs.shape[0]):
         for b in range(ys.shape[0]):
-            out[a, b] = K._free_wind(geo, wnd, shear, track, turb, noise, t, 0, 0, ys[b], zs[a], x_up,
-                                     wyc, wzc, wwid, wdef, False)
-    return wyc, wzc
+            out[a, b] = K._free_wind(ctx, shear, turb, noise, 0, 0, ys[b], zs[a], x_up, False)
+    return ctx[10], ctx[11]
 
 
 def wind_field(sim, turbine: int, t: float, n: int = 61, extent: float = 1.15):
