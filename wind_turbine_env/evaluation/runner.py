@@ -42,6 +42,7 @@ class RunSpec:
     overrides: Mapping[str, Any]
     duration: float
     env_kwargs: Mapping[str, Any]
+    policy_options: Mapping[str, Any] = field(default_factory=dict)  # keyword options of the policy factory
 
 
 def make_env(spec: RunSpec) -> WindTurbineWakeEnv:
@@ -56,7 +57,7 @@ def run(spec: RunSpec, progress=None, progress_every: int = 2000) -> RunResult:
     import time as _time
 
     env = make_env(spec)
-    pol = make_policy(spec.policy, env)
+    pol = make_policy(spec.policy, env, **dict(spec.policy_options))
     n = int(round(spec.duration / env.control_dt))
     opts = {"wind_speed": spec.mean_wind} if spec.mean_wind is not None else None
     obs, info = env.reset(seed=spec.seed, options=opts)
