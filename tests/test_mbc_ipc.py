@@ -165,3 +165,19 @@ def test_options_table_defaults_are_valid():
     pol = MbcIpcPolicy(env)
     assert set(pol.options) == set(OPTIONS)
     assert pol.options["max_offset_deg"] == pytest.approx(5.0)
+
+
+def test_tradeoff_plot_takes_several_curves(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "ipc_tradeoff.py"
+    spec = importlib.util.spec_from_file_location("ipc_tradeoff", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    curves = {"mbc-ipc ki": [(5e-8, 10.0, 300.0), (1e-7, 12.0, 320.0)], "other gain": [(1.0, 20.0, 500.0)]}
+    png = mod.plot_tradeoff(curves, tmp_path / "t.png", "test")
+    assert png.stat().st_size > 1000
+    rows = [{"curve": c, "value": v, "yaw_del_reduction_pct": r, "pitch_travel_deg": t}
+            for c, pts in curves.items() for v, r, t in pts]
+    assert len(mod.write_csv(tmp_path / "t.csv", rows).read_text().splitlines()) == 4
