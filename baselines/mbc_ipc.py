@@ -72,6 +72,13 @@ integral-only too), notch on, low-pass off: most of the slow-load reduction, 1.8
 10 deg/s rate limit in strong turbulence. The total turbulent-wake yaw DEL hardly moves: it is set by
 eddies above 0.1 Hz and 3P, not by the wake offset. ``scripts/ipc_tradeoff.py`` draws the ki trade-off.
 
+Measured afterwards with these values (``wtw-evaluate``, 600 s, seeds 0-4, against fast-pid; not used
+for tuning): thesis-acceptance yaw DEL -12.9 %, yaw max -31 %, flap DEL -48 %, mean power +0.0003 %,
+pitch travel 47 -> 823 deg, max pitch rate 2.6 deg/s; turbulent-wake yaw DEL -1.1 %, yaw max -22 %, mean
+power +0.004 %, travel 382 -> 1188 deg, and the max pitch rate reaches the 10 deg/s limit (the collective
+loop alone reaches 6.4 deg/s there, 4.6 deg/s on the tuning seeds). A rate budget for the 1P amplitude,
+|u| Omega <= rate limit - |collective rate|, would be the fix; it is not in this version.
+
 Surprises: (1) the Coleman axes of the root flap moments are not the hub yaw/tilt moments; the hub yaw
 also has the tangential forces times the overhang, so zeroing the flap axes leaves about -23 kN m of hub
 yaw (in uniform 15 m/s wind without IPC the hub yaw is -47 kN m while the flap axes show -10 kN m). (2) Without the fine-pitch limit the IPC costs up to
