@@ -73,9 +73,9 @@ integral-only too), notch on, low-pass off: most of the slow-load reduction, 1.8
 eddies above 0.1 Hz and 3P, not by the wake offset. ``scripts/ipc_tradeoff.py`` draws the ki trade-off.
 
 Measured afterwards with these values (``wtw-evaluate``, 600 s, seeds 0-4, against fast-pid; not used
-for tuning): thesis-acceptance yaw DEL -12.9 %, yaw max -31 %, flap DEL -48 %, mean power +0.0003 %,
+for tuning): thesis-acceptance yaw DEL -12.9 %, yaw max -31 %, flap DEL -48 %, mean power -0.0003 %,
 pitch travel 47 -> 823 deg, max pitch rate 2.6 deg/s; turbulent-wake yaw DEL -1.1 %, yaw max -22 %, mean
-power +0.004 %, travel 382 -> 1188 deg, and the max pitch rate reaches the 10 deg/s limit (the collective
+power -0.004 %, travel 382 -> 1188 deg, and the max pitch rate reaches the 10 deg/s limit (the collective
 loop alone reaches 6.4 deg/s there, 4.6 deg/s on the tuning seeds). A rate budget for the 1P amplitude,
 |u| Omega <= rate limit - |collective rate|, would be the fix; it is not in this version.
 
