@@ -1,0 +1,106 @@
+"""``ppo`` and ``sac``: trained agents as :mod:`wind_turbine_env.policies` policies.
+
+``--policy ppo:DIR`` (or ``ppo:DIR/model.zip``) loads ``model.zip``, ``vecnormalize.pkl`` (the observation
+statistics at the end of training, frozen) and ``config.json`` (the run config) from ``DIR``, e.g.
+``agents/models/ppo`` or a run's ``runs/NAME/best``. The config says how the env must be built
+(:meth:`AgentPolicy.env_kwargs`: control mode, torque control, max_ipc_deg) and how the agent sees and
+acts (:mod:`agents.interface`); a model trained for another algorithm, observation layout, control mode,
+torque control or max_ipc_deg is refused with a message naming the difference. Actions are deterministic
+(the mean of the policy's distribution).
+"""
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wind_turbine_env.env_core import OBS_NAMES
+
+from .interface import AgentInterface
+
+DEFAULT_MODELS = Path(__file__).with_name("models")
+
+
+def _model_dir(path: str | Path | None, algo: str) -> tuple[Path, Path]:
+    p = Path(path) if path else DEFAULT_MODELS / algo
+    folder, model = (p.parent, p) if p.suffix == ".zip" else (p, p / "model.zip")
+    for f in (model, folder / "vecnormalize.pkl", folder / "config.json"):
+        if not f.exists():
+            raise FileNotFoundError(f"{algo} model {str(p)!r}: {f.name} not found in {str(folder)!r}")
+    return folder, model
+
+
+def _load_config(path, algo: str) -> tuple[dict[str, Any], Path, Path]:
+    folder, model = _model_dir(path, algo)
+    config = json.loads((folder / "config.json").read_text())
+    if config.get("algo") != algo:
+        raise ValueError(f"{str(folder)!r} holds a {config.get('algo')!r} model, not {algo!r}")
+    return config, folder, model
+
+
+class AgentPolicy:
+    """A trained SB3 model acting through its :class:`~agents.interface.AgentInterface`."""
+
+    name = "agent"
+    algo = ""
+    control_mode = "ipc"
+    torque_control = "law"
+
+    def __init__(self, env, path: str | None = None, **options):
+        if options:
+            raise ValueError(f"{self.algo} takes only a path, got options {sorted(options)}")
+        config, folder, model_file = _load_config(path, self.algo)
+        self.config, self.path = config, folder
+        u = env.unwrapped
+        kw = config["env_kwargs"]
+        checks = [("control_mode", kw["control_mode"], u.control_mode),
+                  ("torque_control", kw["torque_control"], u.core.torque_control),
+                  ("max_ipc_deg", round(float(kw["max_ipc_deg"]), 9), round(float(np.rad2deg(u.core.max_ipc)), 9))]
+        for what, trained, have in checks:
+            if trained != have:
+                raise ValueError(f"model {str(folder)!r} was trained with {what}={trained!r}, the env has "
+                                 f"{what}={have!r}; build the env with {self.algo}'s env_kwargs()")
+        self.iface = AgentInterface.from_config(1, u.control_dt, config["interface"], u.core.n_action)
+        env_names = list(getattr(u, "obs_names", OBS_NAMES))
+        if list(self.iface.obs_names[:len(env_names)]) != env_names or \
+                list(config["obs_names"]) != list(self.iface.obs_names):
+            raise ValueError(f"model {str(folder)!r} was trained on the observation layout "
+                             f"{list(config['obs_names'])}; this env and agents.interface give "
+                             f"{list(self.iface.obs_names)}")
+        from stable_baselines3 import PPO, SAC
+        self.model = {"ppo": PPO, "sac": SAC}[self.algo].load(model_file, device="cpu")
+        with open(folder / "vecnormalize.pkl", "rb") as f:
+            self.vecnorm = pickle.load(f)  # only its frozen statistics are used (normalize_obs)
+        self.vecnorm.training = False
+        if self.model.observation_space.shape != (len(self.iface.obs_names),):
+            raise ValueError(f"model {str(folder)!r} takes {self.model.observation_space.shape} observations, "
+                             f"its config names {len(self.iface.obs_names)}")
+        self.name = f"{self.algo}:{folder}"
+
+    @classmethod
+    def env_kwargs(cls, path: str | None = None, **_: Any) -> dict[str, Any]:
+        """The env arguments recorded at training (control mode, torque control, max_ipc_deg)."""
+        config, _, _ = _load_config(path, cls.algo)
+        kw = config["env_kwargs"]
+        return {"control_mode": kw["control_mode"], "torque_control": kw["torque_control"],
+                "max_ipc_deg": float(kw["max_ipc_deg"])}
+
+    def reset(self, seed: int | None = None) -> None:
+        self.iface.reset()
+
+    def act(self, observation, info) -> np.ndarray:
+        obs = np.asarray(observation, np.float32).reshape(1, -1)
+        feats = self.vecnorm.normalize_obs(self.iface.observe(obs))
+        a, _ = self.model.predict(feats, deterministic=True)
+        return self.iface.env_action(a, obs)[0].astype(np.float32)
+
+
+class PPOPolicy(AgentPolicy):
+    name = algo = "ppo"
+
+
+class SACPolicy(AgentPolicy):
+    name = algo = "sac"
