@@ -450,7 +450,8 @@ def train(config: dict[str, Any], out: Path, *, resume: bool = False, progress_b
         vecnorm = make_vec_env(config)
         model = make_model(config, vecnorm, tb)
         cb_state = None
-    (out / "config.json").write_text(json.dumps({**config, "command": sys.argv}, indent=1))
+    config = {**config, "command": list(sys.argv)}
+    (out / "config.json").write_text(json.dumps(config, indent=1))
     cb = TrainingCallback(config, out, cb_state)
     remaining = config["timesteps"] - model.num_timesteps
     if remaining > 0:
