@@ -165,3 +165,22 @@ def test_mbc_action_map():
     a = it.env_action(np.array([[0.0, 0.5]]), obs)
     assert np.allclose(a[0], 0.5 * np.sin(psi + 2 * np.pi * np.arange(3) / 3), atol=1e-6)
     assert np.allclose(it.observe(obs)[0, -2:], [0.0, 0.5])
+
+
+def test_shipped_ppo_model_loads_and_acts():
+    from pathlib import Path
+
+    from agents.policy import PPOPolicy
+
+    path = Path(__file__).resolve().parents[1] / "agents" / "models" / "ppo"
+    if not (path / "model.zip").exists():
+        pytest.skip("no shipped PPO model")
+    env = WindTurbineWakeEnv(episode_duration=5.0, **PPOPolicy.env_kwargs(path=str(path)))
+    pol = PPOPolicy(env, path=str(path))
+    obs, info = env.reset(seed=1000)
+    pol.reset(seed=1000)
+    for _ in range(20):
+        a = pol.act(obs, info)
+        assert a.shape == (3,) and np.all(np.abs(a) <= 1.0)
+        obs, _, term, _, info = env.step(a)
+        assert not term
