@@ -207,3 +207,17 @@ def test_bad_actions():
     _, _, _, _, info = env.step(np.array([7.0, 0.0, 0.0]))
     d = info["pitch_demand"]
     assert np.rad2deg(d[0] - d[1]) == pytest.approx(5.0)
+
+
+def test_vector_env_seed_list_and_reset_at():
+    venv = gym.make_vec("WindTurbineWake-v0", num_envs=2, **SHORT)
+    obs, info = venv.reset(seed=[7, 3])
+    single = WindTurbineWakeEnv(**SHORT)
+    o, _ = single.reset(seed=3)
+    assert np.array_equal(obs[1], o)
+    for _ in range(5):
+        venv.step(np.zeros((2, 3), np.float32))
+    obs = venv.unwrapped.reset_at([0])
+    assert venv.unwrapped.core.steps[0] == 0 and venv.unwrapped.core.steps[1] == 5
+    with pytest.raises(ValueError, match=r"seed list must have 2 entries, got 1"):
+        venv.reset(seed=[1])

@@ -58,7 +58,7 @@ class WindTurbineWakeVectorEnv(gym.vector.VectorEnv):
         return info
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+        super().reset(seed=seed if isinstance(seed, (int, np.integer)) or seed is None else None)
         if seed is None:
             seeds = [int(s) for s in self.np_random.integers(0, 2**63 - 1, self.num_envs)]
         elif isinstance(seed, (int, np.integer)):
@@ -71,6 +71,14 @@ class WindTurbineWakeVectorEnv(gym.vector.VectorEnv):
         self.core.reset(np.arange(self.num_envs), self._rngs, options)
         self._done[:] = False
         return self.core.observation(), self._infos()
+
+    def reset_at(self, index) -> np.ndarray:
+        """Start new episodes now for the sub-envs in ``index`` (their own generators continue), for
+        wrappers with same-step autoreset (SB3); returns the full observation batch."""
+        idx = np.atleast_1d(np.asarray(index, int))
+        self.core.reset(idx, [self._rngs[i] for i in idx])
+        self._done[idx] = False
+        return self.core.observation()
 
     def step(self, actions):
         a = np.asarray(actions, dtype=float)
