@@ -335,7 +335,7 @@ class Discon:
     def __del__(self):
         try:
             self.close()
-        except (OSError, AttributeError, TypeError):  # interpreter shutdown: modules may be gone
+        except (OSError, AttributeError, TypeError, ImportError):  # interpreter shutdown: modules may be gone
             pass
 
     def _check_open(self) -> None:

@@ -187,3 +187,21 @@ def test_missing_rosco_message(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False)
     assert 'pip install "wind-turbine-wake[rosco]"' in r.stdout, r.stdout + r.stderr
 
+
+
+def test_malformed_infile_raises_with_the_path(tmp_path, op15):
+    """A non-numeric value: ROSCO's own parser fails and reports; a truncated file: caught before the
+    library is loaded. Either way a Python exception naming the file, and the process lives on."""
+    import shutil
+
+    for f in INFILE.parent.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    lines = INFILE.read_text().splitlines()
+    bad = [("abc" + ln[ln.index(" "):]) if "PC_GS_n" in ln else ln for ln in lines]
+    (tmp_path / "bad.IN").write_text("\n".join(bad) + "\n")
+    with Discon(tmp_path / "bad.IN", dt=0.025) as d:
+        with pytest.raises(DisconError, match="bad.IN"):
+            d.call(0, _inputs(op15))
+    (tmp_path / "trunc.IN").write_text("\n".join(lines[:40]) + "\n")
+    with pytest.raises(ValueError, match="trunc.IN"):
+        Discon(tmp_path / "trunc.IN", dt=0.025)
