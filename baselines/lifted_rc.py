@@ -82,7 +82,7 @@ class DesignOptions:
     order: int | None = 8          # reduced order of the lifted plant (None: no reduction)
     yaw_ref: float = 1.0e5         # [N m] error scale M_ref
     w_rate: float = 1.0e-2         # weight on the memory's azimuth differences [1/deg^2]
-    w_delta: float = 1.0e-2        # weight on the change per period [1/deg^2]
+    w_delta: float = 0.3           # weight on the change per period [1/deg^2] (chosen on tuning seeds 50-51)
     control_dt: float = 0.025
 
     def validate(self) -> None:
@@ -408,21 +408,33 @@ class LiftedRCPolicy:
         bad = set(options) - valid
         if bad:
             raise ValueError(f"unknown lifted-rc option(s) {sorted(bad)}; valid: {sorted(valid)}")
-        if design is None:
+        self._options = {"turbine": u.scenario.turbine, **options}
+        self._fixed = design is not None
+        if design is None:  # designed at the scenario's mean wind; re-scheduled per episode in act()
             ws = u.scenario.wind.mean.speed or 15.0
-            options.setdefault("wind_speed", float(ws))
-            options.setdefault("turbine", u.scenario.turbine)
-            design = globals()["design"](DesignOptions(**options))
-        if design.options.objective != "yaw":
-            raise ValueError("LiftedRCPolicy runs the yaw objective; the thrust objective is a design study")
-        self.d = design
-        self.N = design.N
+            design = globals()["design"](DesignOptions(**{"wind_speed": float(ws), **self._options}))
+        self._use(design)
         self.start_time = float(start_time)
-        self.dpsi = (2 * np.pi / 3) / self.N
         self.max_offset = u.core.max_ipc
-        self.scale = 1.0 / design.options.yaw_ref
-        self._lifted = np.arange(3 * self.N).reshape(3, self.N).T.reshape(-1)
         self.reset()
+
+    def _use(self, d: LiftedRCDesign) -> None:
+        if d.options.objective != "yaw":
+            raise ValueError("LiftedRCPolicy runs the yaw objective; the thrust objective is a design study")
+        self.d = d
+        self.N = d.N
+        self.dpsi = (2 * np.pi / 3) / self.N
+        self.scale = 1.0 / d.options.yaw_ref
+        self._lifted = np.arange(3 * self.N).reshape(3, self.N).T.reshape(-1)
+
+    def _schedule(self, mean_wind: float) -> None:
+        """Gain scheduling on the operating point: the design for this episode's mean wind (0.5 m/s grid,
+        cached), unless a fixed design was given or the wind is given explicitly in the options."""
+        if self._fixed or "wind_speed" in self._options:
+            return
+        ws = float(np.clip(np.round(mean_wind * 2.0) / 2.0, 3.0, 25.0))
+        if abs(ws - self.d.options.wind_speed) > 1e-9:
+            self._use(globals()["design"](DesignOptions(**{**self._options, "wind_speed": ws})))
 
     def reset(self, seed=None) -> None:
         N = self.N
@@ -434,6 +446,7 @@ class LiftedRCPolicy:
         self.sector = None
         self.m_prev = None
         self.updates = 0
+        self._first = True
 
     def _bins(self, psi: float):
         q = int(np.floor(psi / self.dpsi + 0.5)) % (3 * self.N)
@@ -465,6 +478,13 @@ class LiftedRCPolicy:
         self.updates += 1
 
     def act(self, observation, info) -> np.ndarray:
+        if self._first:
+            self._first = False
+            if "mean_wind" in info:
+                self._schedule(float(info["mean_wind"]))
+                if self.g.size != 3 * self.N:
+                    self.reset()
+                    self._first = False
         psi = float(info["azimuth"]) % (2 * np.pi)
         q, sector, m = self._bins(psi)
         if self.m_prev is not None:  # the yaw moment measured at the end of the previous step
