@@ -141,3 +141,31 @@ def test_bad_input(d):
         LiftedRCPolicy(env, design=d, bogus=1)
     with pytest.raises(ValueError, match=r"gain = -1 is outside the allowed range \(0, 10\]"):
         SimpleRCPolicy(env, design=d, gain=-1)
+
+
+def test_design_is_scheduled_on_the_episode_mean_wind(d):
+    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=5)
+    pol = LiftedRCPolicy(env)
+    obs, info = env.reset(seed=0, options={"wind_speed": 18.0})
+    pol.reset()
+    pol.act(obs, info)
+    assert pol.d.options.wind_speed == 18.0 and pol.g.shape == (3 * pol.N,)
+    fixed = LiftedRCPolicy(env, design=d)
+    fixed.act(obs, info)
+    assert fixed.d is d
+
+
+def test_non_stabilisable_design_is_refused(monkeypatch):
+    """A plant whose pitch cannot reach the output (J = 0, G = 0): eq. 16.61 has no full row rank."""
+    import baselines.lifted_rc as L
+
+    real = L.lift
+
+    def blind(A, B, C, P):
+        F, G, H, J = real(A, B, C, P)
+        return F, 0 * G, H, 0 * J
+
+    monkeypatch.setattr(L, "lift", blind)
+    with pytest.raises(ValueError, match=r"lifted-rc design is not stabilisable: H \(F - I\)\^-1 G - J has no full "
+                                         r"row rank"):
+        L.design(cache=False)
