@@ -27,10 +27,11 @@ def test_short_comparison_writes_everything(tmp_path, capsys):
         assert k in d["policies"]["fast-pid"] and k in d["units"]
     acc = d["acceptance"]["fast-pid-full"]
     assert set(acc["power_mean"]) >= {"value", "threshold", "pass"}
+    assert len(d["runs"]) == 4 and "yaw_del" in d["runs"][0]["metrics"]
     # the harness against itself: same wind, same controller -> no difference at all
     assert d["acceptance"]["fast-pid"]["yaw_del_reduction"]["value"] == 0.0
     assert all(c["pass"] for n, c in d["acceptance"]["fast-pid"].items() if not n.endswith("_reduction"))
-    assert {p.name for p in plots.iterdir()} == {"timeseries.png", "wind_field.png"}
+    assert {p.name for p in plots.iterdir()} == {"timeseries.png", "wind_field.png"}  # zoom only > 120 s
     files = sorted(ts.iterdir())
     assert len(files) == 4
     header = files[0].read_text().splitlines()[0].split(",")

@@ -190,6 +190,7 @@ def summarise(results: list[RunResult], policies: list[str], transient: float):
     for r in results:
         m = compute_metrics(metrics_record(r.record), transient=min(transient, 0.5 * float(r.record["time"][-1])),
                             rated_power=r.extra["rated_power"], pitch_rate_limit=r.extra["pitch_rate_limit"])
+        r.extra["metrics"] = m
         per_run[r.policy].append(m)
         if r.termination:
             ended[r.policy].append(f"seed {r.seed}, {r.mean_wind:g} m/s: {r.termination}")
@@ -279,7 +280,8 @@ def main(argv: list[str] | None = None) -> int:
                "overrides": dict(s.split("=", 1) for s in a.overrides), "version": __version__,
                "units": METRIC_UNITS, "policies": agg, "acceptance": acc,
                "runs": [{"policy": r.policy, "seed": r.seed, "mean_wind": r.mean_wind, "steps": r.steps,
-                         "termination": r.termination, "wall_time": r.wall_time} for r in results]}
+                         "termination": r.termination, "wall_time": r.wall_time, "metrics": r.extra["metrics"]}
+                        for r in results]}
         _atomic_write(a.json, lambda p: p.write_text(json.dumps(doc, indent=2, default=float)))
         print(f"wrote {a.json}")
     if a.timeseries is not None:

@@ -42,29 +42,37 @@ def write_plots(folder: Path, results, policies, scenario, env_kw, atomic_write)
         ("blade_deflection", 0, 1.0, "blade 1 tip deflection [m]", False),
         ("tower_deflection", None, 1.0, "tower-top deflection [m]", False),
     ]
-    fig = Figure(figsize=(11, 12))
-    axes = fig.subplots(len(panels), 1, sharex=True)
-    for ax, (key, col, scale, label, smooth) in zip(axes, panels):
-        for i, p in enumerate(policies):
-            r = runs.get(p)
-            if r is None:
-                continue
-            t = r.record["time"]
-            v = (r.record[key] if col is None else r.record[key][:, col]) * scale
-            if smooth:
-                om = np.mean(r.record["rotor_speed"][t > min(50.0, t[-1] / 2)]) or 2.0
-                n_rev = max(1, int(round(2 * np.pi / om / (t[1] - t[0]))))
-                ax.plot(t, v, color=f"C{i}", lw=0.4, alpha=0.35)
-                ax.plot(t, _smooth(v, n_rev), color=f"C{i}", lw=1.4, label=f"{p} (1-rev mean)")
-            else:
-                ax.plot(t, v, color=f"C{i}", lw=0.8, label=p)
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{scenario.name}, seed {seed0}, {wind0:g} m/s")
-    fig.tight_layout()
-    save(fig, "timeseries.png")
+    t_end = float(results[0].record["time"][-1])
+    windows = [(None, "timeseries.png")]
+    if t_end > 120.0:  # a close look, one wake-sweep extreme after the transient
+        windows.append(((75.0, 85.0), "timeseries_zoom.png"))
+    for window, fname in windows:
+        fig = Figure(figsize=(11, 12))
+        axes = fig.subplots(len(panels), 1, sharex=True)
+        for ax, (key, col, scale, label, smooth) in zip(axes, panels):
+            for i, p in enumerate(policies):
+                r = runs.get(p)
+                if r is None:
+                    continue
+                t = r.record["time"]
+                v = (r.record[key] if col is None else r.record[key][:, col]) * scale
+                if smooth and window is None:
+                    om = np.mean(r.record["rotor_speed"][t > min(50.0, t[-1] / 2)]) or 2.0
+                    n_rev = max(1, int(round(2 * np.pi / om / (t[1] - t[0]))))
+                    ax.plot(t, v, color=f"C{i}", lw=0.4, alpha=0.35)
+                    ax.plot(t, _smooth(v, n_rev), color=f"C{i}", lw=1.4, label=f"{p} (1-rev mean)")
+                else:
+                    ax.plot(t, v, color=f"C{i}", lw=0.8, label=p)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+            if window is not None:
+                ax.set_xlim(*window)
+                ax.autoscale(axis="y")
+        axes[0].legend(loc="upper right", fontsize=8)
+        axes[-1].set_xlabel("time [s]")
+        fig.suptitle(f"{scenario.name}, seed {seed0}, {wind0:g} m/s")
+        fig.tight_layout()
+        save(fig, fname)
 
     # rotor-plane wind field of the same realisation at four instants
     from ..render import draw_rotor
@@ -72,7 +80,6 @@ def write_plots(folder: Path, results, policies, scenario, env_kw, atomic_write)
     env = make_env(RunSpec(policies[0], seed0, wind0, scenario.mapping | {"name": scenario.name}, {},
                            float(results[0].record["time"][-1]) + 1.0, env_kw))
     env.reset(seed=seed0, options={"wind_speed": wind0})
-    t_end = float(results[0].record["time"][-1])
     times = np.linspace(0.0, min(75.0, t_end), 4)
     fig = Figure(figsize=(13, 3.8))
     axes = fig.subplots(1, 4)
