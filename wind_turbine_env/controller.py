@@ -37,6 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .turbine import RPM, TurbineParams, _read_toml
 
@@ -117,8 +118,6 @@ class FastPitchController:
         self.x_lead = np.zeros(batch)   # TF2 state [deg]
         self.windup = np.zeros(batch)   # AW [deg]
         self.demand = np.zeros(batch)   # last saturated demand [rad]
-        self._u1 = np.zeros(batch)
-        self._tmp = np.zeros(batch)
 
     @property
     def proportional_dc_gain(self) -> float:
@@ -142,28 +141,28 @@ class FastPitchController:
         """One sample: measured LSS ``rotor_speed`` (B,) [rad/s] and collective ``pitch`` (B,) [rad] for
         the schedule. Returns the saturated collective demand (B,) [rad] (an internal buffer)."""
         p = self.params
-        u1, tmp = self._u1, self._tmp
-        np.clip(pitch, p.schedule_pitch_start, p.schedule_pitch_end, out=tmp)
-        np.power(tmp, p.schedule_exponent, out=tmp)
-        tmp *= p.schedule_coefficient                       # GS
-        np.subtract(rotor_speed, p.speed_setpoint, out=u1)  # -(set - Omega) [rad/s]
-        u1 *= -p.error_gain / RPM                           # CNST(1) (CNST(2) - Omega) in rpm
-        u1 *= tmp                                           # u1 = GS e
-        tmp *= p.antiwindup_gain
-        tmp *= self.windup                                  # u2 = GS k_aw AW
-        np.subtract(u1, tmp, out=tmp)
-        tmp *= self._ki_h
-        self.x_int += tmp                                   # TF1: PHI0 = x after the step
-        self.x_lead *= self._r
-        np.multiply(u1, self._g, out=tmp)
-        self.x_lead += tmp                                  # TF2 state after the RK4 step
-        np.multiply(u1, self._d, out=tmp)
-        tmp += self.x_lead
-        tmp += self.x_int                                   # PHI1 = PHI0 + TF2 output [deg]
-        np.clip(tmp, np.rad2deg(p.pitch_min), np.rad2deg(p.pitch_max), out=self.demand)
-        np.subtract(tmp, self.demand, out=self.windup)      # AW = PHI1 - PHI2 [deg]
-        np.deg2rad(self.demand, out=self.demand)
+        _update(self.x_int, self.x_lead, self.windup, self.demand, rotor_speed, pitch, p.schedule_pitch_start,
+                p.schedule_pitch_end, p.schedule_coefficient, p.schedule_exponent, p.speed_setpoint,
+                -p.error_gain / RPM, p.antiwindup_gain, self._ki_h, self._r, self._g, self._d,
+                np.rad2deg(p.pitch_min), np.rad2deg(p.pitch_max))
         return self.demand
+
+
+@njit(cache=True)
+def _update(x_int, x_lead, windup, demand, rotor_speed, pitch, gs_a, gs_b, gs_c, gs_p, setpoint, k_err, k_aw,
+            ki_h, r, g, d, dmin, dmax):
+    """PitchCntrl_ACH CTRL4 for each turbine (TF1 = integral, TF2 = lead-lag, AW back-calculation)."""
+    for i in range(x_int.shape[0]):
+        th = min(max(pitch[i], gs_a), gs_b)
+        gs = gs_c * th ** gs_p                              # GS = a sat(theta)^p
+        u1 = gs * k_err * (rotor_speed[i] - setpoint)       # GS CNST(1) (CNST(2) - Omega) [rpm]
+        u2 = gs * k_aw * windup[i]                          # GS k_aw AW
+        x_int[i] += ki_h * (u1 - u2)                        # TF1: PHI0 = x after the step
+        x_lead[i] = r * x_lead[i] + g * u1                  # TF2 state after the RK4 step
+        phi1 = x_int[i] + x_lead[i] + d * u1                # PHI1 = PHI0 + TF2 output [deg]
+        phi2 = min(max(phi1, dmin), dmax)
+        windup[i] = phi1 - phi2                             # AW = PHI1 - PHI2 [deg]
+        demand[i] = phi2 * (np.pi / 180.0)
 
 
 def servodyn_torque(generator_speed: np.ndarray | float, params: TurbineParams) -> np.ndarray:

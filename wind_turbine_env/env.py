@@ -144,8 +144,7 @@ class WindTurbineWakeEnv(gym.Env):
         return self.core.offset_to_action(offset)
 
     def _info(self, terms=None) -> dict[str, Any]:
-        raw = self.core.info()
-        info: dict[str, Any] = {k: (float(v[0]) if v.ndim == 1 else v[0]) for k, v in raw.items()}
+        info: dict[str, Any] = self.core.info_single(0)
         if terms is not None:
             info["reward_terms"] = {k: float(v[0]) for k, v in terms.items()}
         return info

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
+from numba import njit
 
 from .controller import FastPitchController, FastPitchParams, servodyn_torque
 from .scenarios import Scenario, get_scenario
@@ -45,6 +46,21 @@ _OBS_SPEC = (
 )
 OBS_NAMES = tuple(s[0] for s in _OBS_SPEC)
 
+# info entries: (info key, kernel output) for scalars, (info key, first of three blade outputs)
+INFO_SCALARS = tuple((k, O[o]) for k, o in (
+    ("time", "time"), ("azimuth", "azimuth"), ("rotor_speed", "rotor_speed"), ("generator_speed", "generator_speed"),
+    ("generator_torque", "generator_torque"), ("power", "power"), ("tower_deflection", "tower_defl"),
+    ("tower_acceleration", "tower_acc"), ("tip_clearance", "tip_clearance"), ("yaw_moment", "yaw_moment"),
+    ("tilt_moment", "tilt_moment"), ("thrust", "thrust"), ("hub_wind", "hub_wind"), ("wake_y", "wake_y"),
+    ("wake_z", "wake_z")))
+INFO_BLADES = tuple((k, O[o]) for k, o in (
+    ("pitch", "pitch1"), ("pitch_rate", "pitch_rate1"), ("blade_deflection", "blade_defl1"),
+    ("root_flap_moment", "flap_moment1")))
+_NAMES = tuple(O)
+for _k, _i in INFO_BLADES:  # the three blade channels must be consecutive kernel outputs
+    if [n[:-1] + "123"[j] for j, n in enumerate(_NAMES[_i:_i + 3])] != [_NAMES[_i][:-1] + c for c in "123"]:
+        raise ImportError(f"kernel outputs of {_k!r} are not consecutive blades: {_NAMES[_i:_i + 3]}")
+
 
 @dataclass(frozen=True)
 class RewardWeights:
@@ -62,6 +78,40 @@ class RewardWeights:
             v = getattr(self, n)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"reward weight {n} = {v} is outside the allowed range [0, inf)")
+
+
+@njit(cache=True)
+def _observe(out, cols, prev_action, offset, scale, i_az, k_sin, k_act, bound, obs):
+    """obs = clip((raw - offset) / scale, +-bound), raw from the kernel outputs, sin/cos of the azimuth
+    and the previous action; non-finite entries become 0."""
+    for b in range(out.shape[0]):
+        for k in range(cols.shape[0]):
+            if cols[k] >= 0:
+                v = out[b, cols[k]]
+            elif k == k_sin:
+                v = np.sin(out[b, i_az])
+            elif k == k_sin + 1:
+                v = np.cos(out[b, i_az])
+            else:
+                v = prev_action[b, k - k_act]
+            x = (v - offset[k]) / scale[k]
+            if not np.isfinite(x):
+                x = 0.0
+            obs[b, k] = min(max(x, -bound), bound)
+
+
+@njit(cache=True)
+def _reward(out, i_yaw, i_rate, i_power, power_set, yaw_ref, rate_max, w_rate, w_power, rated, terms):
+    """Reward terms (3, B): -(M_yaw/yaw_ref)^2, -w_rate mean_i (rate_i/rate_max)^2, -w_power shortfall."""
+    for b in range(out.shape[0]):
+        y = out[b, i_yaw] / yaw_ref
+        terms[0, b] = -(y * y)
+        acc = 0.0
+        for i in range(3):
+            r = out[b, i_rate + i] / rate_max
+            acc += r * r
+        terms[1, b] = -w_rate * (acc / 3.0)
+        terms[2, b] = -w_power * max(0.0, power_set[b] - out[b, i_power]) / rated
 
 
 class TurbineBatch:
@@ -211,7 +261,7 @@ class TurbineBatch:
 
     def advance(self) -> np.ndarray:
         """One control period; returns per-turbine status strings index (0 = running) in ``self.end``."""
-        self.end = np.zeros(self.batch, dtype=object)
+        self.end = np.full(self.batch, "", dtype=object)
         try:
             out = self.sim.step(self.state, self.pitch_ref, self.torque_ref)
             self.out[:] = out
@@ -222,63 +272,59 @@ class TurbineBatch:
             self.out[~np.isfinite(self.out)] = 0.0
         self.steps += 1
         om = self.out[:, O["rotor_speed"]]
-        for i in np.flatnonzero(om > self.overspeed_limit):
-            if not self.end[i]:
-                self.end[i] = (f"rotor overspeed: {om[i] / RPM:.2f} rpm above the limit "
-                               f"{self.overspeed_limit / RPM:.2f} rpm")
+        over = om > self.overspeed_limit
+        if over.any():
+            for i in np.flatnonzero(over):
+                if not self.end[i]:
+                    self.end[i] = (f"rotor overspeed: {om[i] / RPM:.2f} rpm above the limit "
+                                   f"{self.overspeed_limit / RPM:.2f} rpm")
         clr = self.out[:, O["tip_clearance"]]
-        for i in np.flatnonzero(clr <= 0.0):
-            if not self.end[i]:
-                self.end[i] = f"tower strike: tip-tower clearance {clr[i]:.3f} m <= 0"
+        strike = clr <= 0.0
+        if strike.any():
+            for i in np.flatnonzero(strike):
+                if not self.end[i]:
+                    self.end[i] = f"tower strike: tip-tower clearance {clr[i]:.3f} m <= 0"
         if self.control_mode == "ipc":
-            pit = self.out[:, [O["pitch1"], O["pitch2"], O["pitch3"]]].mean(1)
+            pit = self.out[:, O["pitch1"]:O["pitch1"] + 3].mean(1)
             self.pitch_ctrl.update(om, pit)
-        self.terminated = np.array([bool(e) for e in self.end])
+        self.terminated = self.end != ""
         return self.terminated
 
     def observation(self) -> np.ndarray:
         """Normalised observations (B, n_obs) float32, clipped to +-OBS_BOUND (documented)."""
-        raw = np.empty((self.batch, len(OBS_NAMES)))
-        cols = self._obs_cols
-        have = cols >= 0
-        raw[:, have] = self.out[:, cols[have]]
-        az = self.out[:, O["azimuth"]]
-        raw[:, OBS_NAMES.index("sin_azimuth")] = np.sin(az)
-        raw[:, OBS_NAMES.index("cos_azimuth")] = np.cos(az)
-        k = OBS_NAMES.index("prev_action1")
-        raw[:, k:k + 3] = self.prev_action
-        obs = (raw - self.obs_offset) / self.obs_scale
-        np.nan_to_num(obs, copy=False, nan=0.0)
-        return np.clip(obs, -OBS_BOUND, OBS_BOUND).astype(np.float32)
+        obs = np.empty((self.batch, len(OBS_NAMES)), np.float32)
+        _observe(self.out, self._obs_cols, self.prev_action, self.obs_offset, self.obs_scale, O["azimuth"],
+                 OBS_NAMES.index("sin_azimuth"), OBS_NAMES.index("prev_action1"), OBS_BOUND, obs)
+        return obs
 
     def reward(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        w, p, o = self.weights, self.params, self.out
-        yaw = -(o[:, O["yaw_moment"]] / w.yaw_ref) ** 2
-        rates = o[:, [O["pitch_rate1"], O["pitch_rate2"], O["pitch_rate3"]]] / p.pitch_rate_max
-        rate = -w.pitch_rate * np.mean(rates * rates, axis=1)
-        power = -w.power * np.maximum(0.0, self.power_set - o[:, O["power"]]) / p.rated_power
-        terms = {"yaw": yaw, "pitch_rate": rate, "power": power}
-        return yaw + rate + power, terms
+        w, p = self.weights, self.params
+        terms = np.empty((3, self.batch))
+        _reward(self.out, O["yaw_moment"], O["pitch_rate1"], O["power"], self.power_set, w.yaw_ref,
+                p.pitch_rate_max, w.pitch_rate, w.power, p.rated_power, terms)
+        return terms.sum(axis=0), {"yaw": terms[0], "pitch_rate": terms[1], "power": terms[2]}
 
     def info(self) -> dict[str, np.ndarray]:
-        """Physical signals of the step (SI), batched."""
+        """Physical signals of the step (SI), batched: scalars (B,), per-blade entries (B, 3)."""
         o = self.out
-        c = lambda *names: o[:, [O[n] for n in names]].copy()  # noqa: E731
-        return {
-            "time": o[:, O["time"]].copy(), "azimuth": o[:, O["azimuth"]].copy(),
-            "rotor_speed": o[:, O["rotor_speed"]].copy(), "generator_speed": o[:, O["generator_speed"]].copy(),
-            "generator_torque": o[:, O["generator_torque"]].copy(), "power": o[:, O["power"]].copy(),
-            "pitch": c("pitch1", "pitch2", "pitch3"), "pitch_rate": c("pitch_rate1", "pitch_rate2", "pitch_rate3"),
-            "pitch_demand": self.pitch_ref.copy(),
-            "blade_deflection": c("blade_defl1", "blade_defl2", "blade_defl3"),
-            "tower_deflection": o[:, O["tower_defl"]].copy(), "tower_acceleration": o[:, O["tower_acc"]].copy(),
-            "tip_clearance": o[:, O["tip_clearance"]].copy(), "yaw_moment": o[:, O["yaw_moment"]].copy(),
-            "tilt_moment": o[:, O["tilt_moment"]].copy(),
-            "root_flap_moment": c("flap_moment1", "flap_moment2", "flap_moment3"),
-            "thrust": o[:, O["thrust"]].copy(), "hub_wind": o[:, O["hub_wind"]].copy(),
-            "wake_y": o[:, O["wake_y"]].copy(), "wake_z": o[:, O["wake_z"]].copy(),
-            "power_setpoint": self.power_set.copy(), "mean_wind": self.mean_speed.copy(),
-        }
+        info = {k: o[:, i].copy() for k, i in INFO_SCALARS}
+        for k, i in INFO_BLADES:
+            info[k] = o[:, i:i + 3].copy()
+        info["pitch_demand"] = self.pitch_ref.copy()
+        info["power_setpoint"] = self.power_set.copy()
+        info["mean_wind"] = self.mean_speed.copy()
+        return info
+
+    def info_single(self, b: int = 0) -> dict:
+        """The same for one turbine as Python floats and (3,) arrays (the single env's ``info``)."""
+        o = self.out[b]
+        info = {k: float(o[i]) for k, i in INFO_SCALARS}
+        for k, i in INFO_BLADES:
+            info[k] = o[i:i + 3].copy()
+        info["pitch_demand"] = self.pitch_ref[b].copy()
+        info["power_setpoint"] = float(self.power_set[b])
+        info["mean_wind"] = float(self.mean_speed[b])
+        return info
 
     # ------------------------------------------------------------------------------- action helpers
     def pitch_to_action(self, pitch) -> np.ndarray:
