@@ -208,9 +208,8 @@ def output_filter(N: int, l: int, objective: str) -> np.ndarray:
         return np.eye(N * l)
     az = np.arange(1, N + 1) * (2 * np.pi / 3) / N  # output k is at the end of step k
     M = np.zeros((N * l, N * l))
-    for b in range(l):  # outputs ordered [root1 root2 root3 tip1 tip2 tip3] per sample
-        blade = b % 3
-        w = np.abs(np.sin(az + 2 * np.pi * blade / 3))
+    for b in range(l):  # outputs ordered [blade1 blade2 blade3] per sample
+        w = np.abs(np.sin(az + 2 * np.pi * b / 3))
         idx = np.arange(N) * l + b
         Mb = (np.eye(N) - np.ones((N, N)) / N) @ np.diag(w)
         M[np.ix_(idx, idx)] = Mb
@@ -302,9 +301,15 @@ def design(opts: DesignOptions | None = None, *, cache: bool = True, **kw) -> Li
     if opts.order is not None and opts.order > n:
         raise ValueError(f"order = {opts.order} is outside the allowed range [1, {n}] (the lifted plant has "
                          f"{n} states)")
+    if opts.objective == "thrust":  # blade thrust = root part + tip part
+        C = [np.hstack([np.eye(3), np.eye(3)]) @ c for c in C]
     F, G, H, J = lift(A, Bp, C, P)
     l = C[0].shape[0]
     Mout = output_filter(N, l, opts.objective)
+    if opts.objective != "yaw":  # keep the error memory in the range of the singular M_out
+        from scipy.linalg import orth
+
+        Mout = orth(Mout).T @ Mout
     scale = 1.0 / opts.yaw_ref if opts.objective == "yaw" else 1.0 / (0.1 * opts.yaw_ref)
     d2r = np.pi / 180.0
     H = scale * Mout @ H
@@ -360,12 +365,17 @@ def _lqr(Fr, Gr, Hr, J, N, opts):
 
 
 # ------------------------------------------------------------------------------------------------ cache
-def _cache_path(opts: DesignOptions) -> Path:
-    key = json.dumps({**asdict(opts), "v": wind_turbine_env.__version__, "fmt": 1}, sort_keys=True)
-    h = hashlib.sha1(key.encode()).hexdigest()[:16]
+def cache_path(prefix: str, key: dict) -> Path:
+    """File in the design cache (``$WTW_CACHE``, else ``$XDG_CACHE_HOME/wind_turbine_env``) named by a hash
+    of ``key`` and the package version."""
+    h = hashlib.sha1(json.dumps({**key, "v": wind_turbine_env.__version__}, sort_keys=True).encode()).hexdigest()
     root = Path(os.environ.get("WTW_CACHE", Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
                                / "wind_turbine_env"))
-    return root / f"lifted_rc_{h}.npz"
+    return root / f"{prefix}_{h[:16]}.npz"
+
+
+def _cache_path(opts: DesignOptions) -> Path:
+    return cache_path("lifted_rc", {**asdict(opts), "fmt": 1})
 
 
 _ARRAYS = ("F", "Gp", "H", "J", "Fr", "Gr", "Hr", "hsv", "hsv_reduced", "controllability_sv", "L")
@@ -435,6 +445,7 @@ class LiftedRCPolicy:
         ws = float(np.clip(np.round(mean_wind * 2.0) / 2.0, 3.0, 25.0))
         if abs(ws - self.d.options.wind_speed) > 1e-9:
             self._use(globals()["design"](DesignOptions(**{**self._options, "wind_speed": ws})))
+            self.reset()  # memory and estimates of the new period length
 
     def reset(self, seed=None) -> None:
         N = self.N
@@ -479,12 +490,9 @@ class LiftedRCPolicy:
 
     def act(self, observation, info) -> np.ndarray:
         if self._first:
-            self._first = False
             if "mean_wind" in info:
                 self._schedule(float(info["mean_wind"]))
-                if self.g.size != 3 * self.N:
-                    self.reset()
-                    self._first = False
+            self._first = False
         psi = float(info["azimuth"]) % (2 * np.pi)
         q, sector, m = self._bins(psi)
         if self.m_prev is not None:  # the yaw moment measured at the end of the previous step
@@ -497,9 +505,12 @@ class LiftedRCPolicy:
             self.e_cnt[:] = 0.0
         self.sector = sector
         self.m_prev = m
+        return self._action(q)
+
+    def _action(self, q: int) -> np.ndarray:
+        """The memory read for the three blades (blade i at bin q + i N) as an ipc action."""
         n3 = 3 * self.N
-        offs = np.deg2rad(self.g[[(q + i * self.N) % n3 for i in range(3)]])
-        return self.env.offset_to_action(offs)
+        return self.env.offset_to_action(np.deg2rad(self.g[[(q + i * self.N) % n3 for i in range(3)]]))
 
 
 class SimpleRCPolicy(LiftedRCPolicy):
@@ -529,7 +540,7 @@ class SimpleRCPolicy(LiftedRCPolicy):
         g[self._lifted] += step
         if self.smooth_bins > 1:  # robustness filter over the blade azimuth (circular)
             k = self.smooth_bins
-            pad = np.concatenate([g[-(k // 2):], g, g[:k - 1 - k // 2]]) if k > 1 else g
+            pad = np.concatenate([g[-(k // 2):], g, g[:k - 1 - k // 2]])
             g = np.convolve(pad, np.ones(k) / k, mode="valid")
         lim = np.rad2deg(self.max_offset)
         self.g = np.clip(self.forget * g, -lim, lim)

@@ -18,17 +18,13 @@ turbulence still present. ``scripts/oracle_report.py`` prints the per-position f
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import os
-from pathlib import Path
 
 import numpy as np
 
-import wind_turbine_env
 from wind_turbine_env.env import WindTurbineWakeEnv
 
-from .lifted_rc import LiftedRCPolicy, design
+from .lifted_rc import LiftedRCPolicy, cache_path, design
 
 GRID = tuple(float(v) for v in np.arange(-35.0, 35.01, 2.5))
 
@@ -83,19 +79,12 @@ def optimal_schedule(d_scaled: np.ndarray, M: np.ndarray, N: int, max_deg: float
     return np.asarray(res.x)
 
 
-def _cache_path(key: dict) -> Path:
-    h = hashlib.sha1(json.dumps({**key, "v": wind_turbine_env.__version__}, sort_keys=True).encode()).hexdigest()[:16]
-    root = Path(os.environ.get("WTW_CACHE", Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-                               / "wind_turbine_env"))
-    return root / f"oracle_{h}.npz"
-
-
 def oracle_table(*, grid=GRID, wind_speed: float = 15.0, max_deg: float = 5.0, rate_deg_s: float = 10.0,
                  cache: bool = True, jobs: int = 0):
     """f*(y_c) for the wake positions ``grid`` [m]: returns (grid, schedules (n, 3N) [deg], disturbances
     (n, N) [N m], predicted residuals (n, N) [N m])."""
     key = {"grid": list(grid), "wind": wind_speed, "max": max_deg, "rate": rate_deg_s}
-    path = _cache_path(key)
+    path = cache_path("oracle", key)
     if cache and path.is_file():
         z = np.load(path)
         return z["grid"], z["f"], z["d"], z["r"]
@@ -144,8 +133,4 @@ class OraclePolicy(LiftedRCPolicy):
         i = int(np.clip(np.searchsorted(self.grid, y) - 1, 0, len(self.grid) - 2))
         w = (y - self.grid[i]) / (self.grid[i + 1] - self.grid[i])
         self.g = (1.0 - w) * self.table[i] + w * self.table[i + 1]
-        psi = float(info["azimuth"]) % (2 * np.pi)
-        q, _, _ = self._bins(psi)
-        n3 = 3 * self.N
-        offs = np.deg2rad(self.g[[(q + i * self.N) % n3 for i in range(3)]])
-        return self.env.offset_to_action(offs)
+        return self._action(self._bins(float(info["azimuth"]) % (2 * np.pi))[0])

@@ -169,3 +169,24 @@ def test_non_stabilisable_design_is_refused(monkeypatch):
     with pytest.raises(ValueError, match=r"lifted-rc design is not stabilisable: H \(F - I\)\^-1 G - J has no full "
                                          r"row rank"):
         L.design(cache=False)
+
+
+def test_output_filter_and_the_thesis_thrust_objective():
+    """M_out (eq. 16.3-16.5): |sin psi| weighting then per-blade mean removal, so every filtered blade
+    sequence has zero mean and M_out has rank N l - l. Filtered that way, the eq. 16.61 matrix cannot have
+    full row rank; kept in the range of M_out, the thesis's thrust objective is stabilisable."""
+    from baselines.lifted_rc import output_filter
+
+    N = 39
+    M = output_filter(N, 3, "thrust")
+    y = np.random.default_rng(0).normal(size=3 * N)
+    z = (M @ y).reshape(N, 3)
+    assert np.allclose(z.mean(axis=0), 0.0)
+    assert np.linalg.matrix_rank(M) == 3 * N - 3
+    spike = np.zeros(3 * N)
+    spike[3 * 10] = 1.0  # blade 1, output of step 10 (azimuth 11 * 120/N deg)
+    w = abs(np.sin(11 * (2 * np.pi / 3) / N))
+    assert (M @ spike)[30] == pytest.approx(w * (1 - 1 / N))
+    assert np.array_equal(output_filter(N, 1, "yaw"), np.eye(N))
+    dt = design(objective="thrust", cache=False)
+    assert dt.l == 3 and dt.J.shape == (3 * N - 3, 3 * N) and dt.controllable and dt.closed_loop_radius < 1

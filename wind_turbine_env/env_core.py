@@ -176,6 +176,7 @@ class TurbineBatch:
         self.out = np.zeros((batch, len(O)))
         self.mean_speed = np.zeros(batch)
         self.steps = np.zeros(batch, np.int64)
+        self.end = np.full(batch, "", dtype=object)   # why each turbine's episode ended ("" = running)
 
     # ----------------------------------------------------------------------------------------- set-up
     def _trim(self, speed: float, shear: float | None):
@@ -260,8 +261,8 @@ class TurbineBatch:
         self.prev_action[:] = a[:, :3]
 
     def advance(self) -> np.ndarray:
-        """One control period; returns per-turbine status strings index (0 = running) in ``self.end``."""
-        self.end = np.full(self.batch, "", dtype=object)
+        """One control period; returns the terminated flags (B,), the reasons in ``self.end``."""
+        self.end[:] = ""
         try:
             out = self.sim.step(self.state, self.pitch_ref, self.torque_ref)
             self.out[:] = out
