@@ -27,9 +27,12 @@ SPEC = 'policies = ["fast-pid"]\nwind_speeds = [8.0, 12.0, 16.0]\nseeds = [0, 1]
 
 
 def _assert_same_metrics(got: dict, ref: dict, metrics) -> None:
-    """The same run on another backend gives the same metrics to 1e-12 relative. Not bit for bit: in one
-    cold-cache CI run (fresh machine, 2026-12-18) one metric of one run differed in its last digit
-    (yaw_max 382704.53523008135 against ...816, the rest identical); not reproduced with a warm cache."""
+    """The same run on another backend gives the same metrics to 1e-12 relative, not bit for bit. Cause
+    (measured 2026-12-18, `NUMBA_CACHE_DIR` set to an empty folder, 400 steps of thesis-acceptance): the
+    machine code numba compiles in a process and the code it later loads from its cache differ in the last
+    bits (69 of 7600 observed values, at most 9.4e-14 relative); runs that load the cache agree bit for bit.
+    In a cold-cache run this process compiles while the Ray workers load the cache (a CI run of 2026-12-18:
+    yaw_max 382704.53523008135 against ...816). OpenBLAS thread counts (1 or 2) change nothing here."""
     for k in metrics:
         a, b = got[k], ref[k]
         try:
