@@ -191,16 +191,40 @@ def has_elastodyn(name: str) -> bool:
     return (DATA / name / "elastodyn.toml").exists()
 
 
-def load_elastodyn(name: str = "windpact-1.5mw", *, gravity: float | None = None) -> ElastoDynParams:
+# deck inputs that ``load_elastodyn(factors=...)`` may multiply: ElastoDyn's own adjustment factors of the
+# distributed blade and tower properties (AdjBlMs, AdjFlSt, AdjEdSt in the blade file, AdjTwMa, AdjFASt,
+# AdjSSSt in the tower file: "factor to adjust blade/tower mass density, flap/edge/fore-aft/side-side
+# stiffness", applied to BMassDen, FlpStff, EdgStff, TMassDen, TwFAStif, TwSSStif), the lumped masses and
+# inertias, the drivetrain spring and damper, and the structural damping ratios
+ADJUSTABLE = ("AdjBlMs", "AdjFlSt", "AdjEdSt", "AdjTwMa", "AdjFASt", "AdjSSSt", "TipMass", "HubMass", "HubIner",
+              "GenIner", "NacMass", "NacYIner", "YawBrMass", "DTTorSpr", "DTTorDmp", "BldFlDmp1", "BldFlDmp2",
+              "BldEdDmp1", "TwrFADmp1", "TwrFADmp2", "TwrSSDmp1", "TwrSSDmp2")
+
+
+def load_elastodyn(name: str = "windpact-1.5mw", *, gravity: float | None = None,
+                   factors: dict[str, float] | None = None) -> ElastoDynParams:
     """Build the modal parameters of turbine ``name`` from its package data (``data/NAME/elastodyn.*``).
 
-    gravity : optional override of the deck's gravity [m/s^2] (0 for the S3 case)."""
+    gravity : optional override of the deck's gravity [m/s^2] (0 for the S3 case).
+    factors : optional multipliers of deck inputs (names in :data:`ADJUSTABLE`), e.g. ``{"AdjFASt": 1.1}``:
+        the parameters ElastoDyn would build from the deck with those inputs multiplied (the model error of
+        :mod:`.model_error`); the derived quantities (modal masses, frequencies, damping from the ratios,
+        rotor and tower-top mass, gravity stiffness) follow."""
     folder = DATA / name
     path = folder / "elastodyn.toml"
     if not path.exists():
         raise ValueError(f"turbine {name!r} has no ElastoDyn data ({path.name}); the modal structure needs it")
     cfg = tomllib.loads(path.read_text())
     t, bc, tc = cfg["turbine"], cfg["blade"], cfg["tower"]
+    for k, v in (factors or {}).items():
+        if k not in ADJUSTABLE:
+            raise ValueError(f"factors key {k!r} is not an adjustable ElastoDyn input; valid: {list(ADJUSTABLE)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (np.isfinite(v) and v > 0):
+            raise ValueError(f"factors[{k!r}] = {v!r} must be a finite number > 0")
+        sec = next((d for d in (t, bc, tc) if k in d), None)
+        if sec is None:
+            raise ValueError(f"factors key {k!r}: the ElastoDyn data of turbine {name!r} has no such input")
+        sec[k] = sec[k] * float(v)
     g = float(cfg["gravity"] if gravity is None else gravity)
     bl = _read_csv(folder / "elastodyn_blade.csv")
     tw = _read_csv(folder / "elastodyn_tower.csv")
@@ -300,7 +324,7 @@ def load_elastodyn(name: str = "windpact-1.5mw", *, gravity: float | None = None
         hub_inertia=t["HubIner"], nacelle_mass=t["NacMass"], nacelle_yaw_inertia=t["NacYIner"],
         generator_inertia=t["GenIner"], gear_ratio=t["GBRatio"], dt_stiffness=t["DTTorSpr"],
         dt_damping=t["DTTorDmp"], gravity=g, rotor_mass=rotor_mass, rotor_inertia=float(rot_inertia),
-        sources={"toml": str(path)},
+        sources={"toml": str(path), **({"factors": dict(factors)} if factors else {})},
     )
 
 

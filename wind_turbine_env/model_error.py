@@ -6,10 +6,26 @@ controller and every model-based design (lifted-rc, mbc-ipc, the oracle) keep th
 ``randomize = true`` the values are ranges instead: each episode draws every group uniformly in
 ``[-range, +range]`` from the episode's generator (domain randomisation for training).
 
-Groups (:data:`GROUPS`): ``stiffness`` (blade flap, tower fore-aft and drivetrain torsion stiffness),
-``mass`` (blade and tower modal masses, rotor and generator inertia), ``damping`` (blade, tower and
-drivetrain damping), ``polars`` (lift coefficient of every airfoil: the aerodynamic model error) and
-``actuator`` (pitch actuator time constant). Each change lies in [-0.5, 0.5].
+Groups (:data:`GROUPS`), each change in [-0.5, 0.5], for both structures (:func:`perturb`):
+
+- ``stiffness``: modal structure: the deck as if ElastoDyn's adjustment factors AdjFlSt, AdjEdSt (blade flap
+  and edge stiffness FlpStff, EdgStff), AdjFASt, AdjSSSt (tower TwFAStif, TwSSStif) and the drivetrain spring
+  DTTorSpr were multiplied by 1 + change; hinge structure: blade flap, tower fore-aft and drivetrain torsion
+  stiffness.
+- ``mass``: every structural mass and inertia: modal: AdjBlMs (BMassDen), AdjTwMa (TMassDen) and the lumped
+  HubMass, HubIner, NacMass, NacYIner, GenIner (TipMass, YawBrMass), so the rotor inertia and the tower-top
+  mass change by the same factor as in the hinge model, whose tower modal mass includes the hub and nacelle;
+  hinge: blade and tower modal masses, rotor and generator inertia. A pure stiffness and mass change thus
+  moves every natural frequency of the gravity-free structure at rest by sqrt((1 + stiffness) / (1 + mass)).
+- ``damping``: modal: the structural damping ratios (BldFlDmp, BldEdDmp, TwrFADmp, TwrSSDmp: ElastoDyn
+  derives the damping from ratio, stiffness and mass) and DTTorDmp; hinge: blade, tower and drivetrain
+  damping coefficients.
+- ``polars``: lift coefficient of every airfoil (the aerodynamic model error); ``actuator``: pitch actuator
+  time constant.
+
+The modal changes travel with the parameters (``TurbineParams.elastodyn_factors``), so every simulator built
+from the perturbed parameters (the env's, its trim) builds the changed ElastoDyn model
+(:func:`wind_turbine_env.elastodyn.load_elastodyn`), and one built from the nominal ones the nominal model.
 """
 from __future__ import annotations
 
@@ -27,6 +43,12 @@ _STRUCT = {"stiffness": ("blade_stiffness", "tower_stiffness"),
            "damping": ("blade_damping", "tower_damping")}
 _TOP = {"stiffness": ("dt_stiffness",), "mass": ("rotor_inertia", "generator_inertia"),
         "damping": ("dt_damping",), "actuator": ("pitch_time_constant",)}
+# the modal structure's groups: ElastoDyn deck inputs (elastodyn.ADJUSTABLE) multiplied by 1 + change
+_ELASTODYN = {"stiffness": ("AdjFlSt", "AdjEdSt", "AdjFASt", "AdjSSSt", "DTTorSpr"),
+              "mass": ("AdjBlMs", "AdjTwMa", "TipMass", "HubMass", "HubIner", "GenIner", "NacMass", "NacYIner",
+                       "YawBrMass"),
+              "damping": ("BldFlDmp1", "BldFlDmp2", "BldEdDmp1", "TwrFADmp1", "TwrFADmp2", "TwrSSDmp1",
+                          "TwrSSDmp2", "DTTorDmp")}
 
 
 @dataclass(frozen=True)
@@ -76,7 +98,8 @@ class ModelError:
 
 
 def perturb(p: TurbineParams, err: ModelError) -> TurbineParams:
-    """The turbine with the changes of ``err`` applied (a new frozen parameter set)."""
+    """The turbine with the changes of ``err`` applied (a new frozen parameter set): the hinge structure's
+    parameters scaled, and the modal structure's ElastoDyn factors recorded in ``elastodyn_factors``."""
     if err.none:
         return p
     s = p.structure
@@ -88,4 +111,10 @@ def perturb(p: TurbineParams, err: ModelError) -> TurbineParams:
     polars = p.polars
     if err.polars:
         polars = tuple(dataclasses.replace(pl, cl=pl.cl * (1.0 + err.polars)) for pl in p.polars)
-    return dataclasses.replace(p, structure=dataclasses.replace(s, **st), polars=polars, **top)
+    factors = dict(p.elastodyn_factors)
+    for g, names in _ELASTODYN.items():
+        if getattr(err, g):
+            for n in names:
+                factors[n] = factors.get(n, 1.0) * (1.0 + getattr(err, g))
+    return dataclasses.replace(p, structure=dataclasses.replace(s, **st), polars=polars,
+                               elastodyn_factors=tuple(sorted(factors.items())), **top)

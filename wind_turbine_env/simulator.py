@@ -327,7 +327,7 @@ class Simulator:
         self.modal = config.structure == "modal"
         if self.modal:
             from dataclasses import replace as _replace
-            ped = ED.load_elastodyn(p.name, gravity=config.gravity)
+            ped = ED.load_elastodyn(p.name, gravity=config.gravity, factors=dict(p.elastodyn_factors))
             # the geometry the aerodynamics uses (e.g. a tilt changed for a validation case) rules
             self.elastodyn = _replace(ped, shaft_tilt=p.shaft_tilt, overhang=-p.overhang)
             self._modal_t = ED.kernel_arrays(self.elastodyn, np.asarray(p.r, float), config.dt,

@@ -86,6 +86,9 @@ class TurbineParams:
     rated_generator_torque: float  # [N m] HSS
     region2_torque_constant: float  # [N m/(rad/s)^2] HSS
     rated_power: float           # [W] electrical
+    # model error of the modal structure: multipliers of ElastoDyn deck inputs, ((name, factor), ...), that
+    # the simulator hands to elastodyn.load_elastodyn (set by model_error.perturb; () = the deck as read)
+    elastodyn_factors: tuple[tuple[str, float], ...] = ()
     extras: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
