@@ -80,6 +80,14 @@ def test_missing_data_message():
         ed.load_elastodyn("thesis-2012")
 
 
+def test_bad_factors_message():
+    with pytest.raises(ValueError, match=r"factors key 'AdjFoo' is not an adjustable ElastoDyn input; valid: "
+                                         r"\['AdjBlMs', "):
+        ed.load_elastodyn(factors={"AdjFoo": 1.1})
+    with pytest.raises(ValueError, match=r"factors\['AdjFASt'\] = 0 must be a finite number > 0"):
+        ed.load_elastodyn(factors={"AdjFASt": 0})
+
+
 def test_packed_offsets_follow_the_layout():
     for name, off in ed.SP.items():
         assert getattr(ed, f"SP_{name}") == off, name

@@ -1,4 +1,5 @@
 """Fault events, the supervisory controller, graceful degradation of the IPC baselines, model error."""
+import dataclasses
 import math
 import tomllib
 from importlib import import_module
@@ -7,13 +8,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wind_turbine_env import elastodyn
 from wind_turbine_env.env import WindTurbineWakeEnv
 from wind_turbine_env.faults import FAULT_TYPES
+from wind_turbine_env.model_error import _ELASTODYN, ModelError, perturb
 from wind_turbine_env.policies import make_policy
 from wind_turbine_env.scenarios import get_scenario
 from wind_turbine_env.sensors import BladeLoadMonitor
-from wind_turbine_env.simulator import SimConfig
-from wind_turbine_env.turbine import RPM
+from wind_turbine_env.simulator import SimConfig, Simulator
+from wind_turbine_env.trim import trim
+from wind_turbine_env.turbine import RPM, load_turbine
 
 T_FAULT = 10.0
 
@@ -240,12 +244,7 @@ def test_bad_fault_and_supervisor_specs_name_the_parameter():
 
 
 # ------------------------------------------------------------------------------------ model error
-@pytest.mark.parametrize("structure", [
-    "hinge",
-    pytest.param("modal", marks=pytest.mark.xfail(strict=True, reason=(
-        "open: the stiffness and mass factors scale the hinge structure's parameters; the modal structure "
-        "reads its ElastoDyn data by turbine name and does not see them"))),
-])
+@pytest.mark.parametrize("structure", ["hinge", "modal"])
 def test_model_error_changes_the_simulated_turbine_only(structure):
     env = WindTurbineWakeEnv(scenario="steady-15", scenario_overrides={"model_error": {"stiffness": 0.1, "mass": -0.1}},
                              structure=structure)
@@ -255,8 +254,25 @@ def test_model_error_changes_the_simulated_turbine_only(structure):
     assert true.structure.blade_mass == pytest.approx(0.9 * nominal.structure.blade_mass)
     assert true.rotor_inertia == pytest.approx(0.9 * nominal.rotor_inertia)
     assert true.pitch_time_constant == nominal.pitch_time_constant
+    assert nominal.elastodyn_factors == () and dict(true.elastodyn_factors)["AdjFASt"] == pytest.approx(1.1)
     env.reset(seed=0)
     assert core.sim.params is true and env.params is nominal
+    if structure == "modal":
+        # the simulated ElastoDyn model is the changed one; one built from the nominal params is the deck's
+        ed, ed0 = core.sim.elastodyn, Simulator(nominal, core.config, core.sim.winds).elastodyn
+        np.testing.assert_allclose(ed.flap_stiffness, 1.1 * ed0.flap_stiffness, rtol=1e-12)
+        np.testing.assert_allclose(ed.edge_stiffness, 1.1 * ed0.edge_stiffness, rtol=1e-12)
+        np.testing.assert_allclose(ed.kt_fa, 1.1 * ed0.kt_fa, rtol=1e-12)
+        np.testing.assert_allclose(ed.kt_ss, 1.1 * ed0.kt_ss, rtol=1e-12)
+        np.testing.assert_allclose(ed.tower_elem_mass, 0.9 * ed0.tower_elem_mass, rtol=1e-12)
+        np.testing.assert_allclose(ed.blade_mass_density, 0.9 * ed0.blade_mass_density, rtol=1e-12)
+        for name in ("rotor_inertia", "generator_inertia", "tower_top_mass", "nacelle_mass"):
+            assert getattr(ed, name) == pytest.approx(0.9 * getattr(ed0, name), rel=1e-12), name
+        assert ed.dt_stiffness == pytest.approx(1.1 * ed0.dt_stiffness, rel=1e-12)
+        # the episode starts from the simulated turbine's trim, not the nominal one
+        op, op0 = core._trim(15.0, None), trim(nominal, 15.0, config=core.config)
+        assert op == trim(true, 15.0, config=core.config)
+        assert abs(op.tower_defl / op0.tower_defl - 1) > 0.05 and abs(op.blade_defl / op0.blade_defl - 1) > 0.05
     # a different structure gives a different response from the same trimmed start
     ref = WindTurbineWakeEnv(scenario="steady-15", structure=structure)
     ref.reset(seed=0)
@@ -267,17 +283,63 @@ def test_model_error_changes_the_simulated_turbine_only(structure):
     assert i1["tower_deflection"] != i0["tower_deflection"]
 
 
+def test_modal_model_error_moves_the_natural_frequencies_by_the_hand_value():
+    # gravity-free structure at rest: K scales by 1 + stiffness and M by 1 + mass throughout, so every natural
+    # frequency moves by sqrt((1 + stiffness) / (1 + mass)); damping scales the damping ratios only
+    p = load_turbine("windpact-1.5mw")
+    f0 = elastodyn.natural_frequencies(elastodyn.load_elastodyn(gravity=0.0))
+    for spec, ratio in (({"stiffness": 0.1}, math.sqrt(1.1)), ({"mass": -0.1}, math.sqrt(1 / 0.9)),
+                        ({"stiffness": -0.1, "mass": 0.1}, math.sqrt(0.9 / 1.1))):
+        q = perturb(p, ModelError.from_spec(spec))
+        ed = elastodyn.load_elastodyn(gravity=0.0, factors=dict(q.elastodyn_factors))
+        np.testing.assert_allclose(elastodyn.natural_frequencies(ed), ratio * f0, rtol=1e-12, err_msg=str(spec))
+        # first tower fore-aft and blade flap frequencies as ElastoDyn's Coeff reports them (with gravity)
+        ed_g = elastodyn.load_elastodyn(factors=dict(q.elastodyn_factors))
+        ed0_g = elastodyn.load_elastodyn()
+        assert ed_g.freq_tfa[0] == pytest.approx(ratio * ed0_g.freq_tfa[0], rel=1e-12)
+        assert ed_g.freq_flap[0] == pytest.approx(ratio * ed0_g.freq_flap[0], rel=1e-12)
+    q = perturb(p, ModelError(damping=0.2))
+    ed, ed0 = elastodyn.load_elastodyn(factors=dict(q.elastodyn_factors)), elastodyn.load_elastodyn()
+    np.testing.assert_allclose(ed.cb, 1.2 * ed0.cb, rtol=1e-12)
+    np.testing.assert_allclose(ed.ct_fa, 1.2 * ed0.ct_fa, rtol=1e-12)
+    assert ed.dt_damping == pytest.approx(1.2 * ed0.dt_damping, rel=1e-12)
+    np.testing.assert_array_equal(ed.kb, ed0.kb)
+    # every ElastoDyn input a group names is one load_elastodyn can adjust
+    assert {n for names in _ELASTODYN.values() for n in names} <= set(elastodyn.ADJUSTABLE)
+
+
+def test_zero_model_error_is_the_nominal_turbine_bit_for_bit():
+    p = load_turbine("windpact-1.5mw")
+    assert perturb(p, ModelError.from_spec({"stiffness": 0.0, "mass": 0.0, "damping": 0.0})) is p
+    a, b = elastodyn.load_elastodyn(), elastodyn.load_elastodyn(factors={})
+    for f in dataclasses.fields(a):
+        if f.compare:
+            np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f.name)
+    runs = []
+    for over in (None, {"model_error": {"stiffness": 0.0, "mass": 0.0}}):
+        env = WindTurbineWakeEnv(scenario="steady-15", scenario_overrides=over)
+        obs, _ = env.reset(seed=2)
+        rows = [obs]
+        for k in range(30):
+            rows.append(env.step(np.full(3, 0.2 * np.sin(k), np.float32))[0])
+        runs.append(np.concatenate(rows + [env.unwrapped.core.state.x.ravel()]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
 @pytest.mark.slow  # fault episode
 def test_domain_randomisation_draws_per_episode_reproducibly():
     over = {"model_error": {"randomize": True, "stiffness": 0.1, "mass": 0.1, "polars": 0.05}}
     env = WindTurbineWakeEnv(scenario="steady-15", scenario_overrides=over, episode_duration=5.0)
-    k = []
+    k, kt = [], []
     for s in (0, 1, 0):
         env.reset(seed=s)
         k.append(env.unwrapped.core.true_params.structure.tower_stiffness)
+        kt.append(env.unwrapped.core.sim.elastodyn.kt_fa[0, 0])  # the modal model follows the same draw
     nominal = env.unwrapped.core.params.structure.tower_stiffness
     assert k[0] == k[2] != k[1]
     assert all(0.9 * nominal <= x <= 1.1 * nominal for x in k)
+    kt0 = elastodyn.load_elastodyn().kt_fa[0, 0]
+    np.testing.assert_allclose(np.array(kt) / kt0, np.array(k) / nominal, rtol=1e-12)
     # the wind and the start are those of the nominal env (the draw uses a child generator)
     ref = WindTurbineWakeEnv(scenario="steady-15", episode_duration=5.0)
     ref.reset(seed=1)
