@@ -20,6 +20,10 @@ ROOT = Path(__file__).resolve().parents[1]
                  "ipc_tradeoff.py: error: --seeds 0 0: seed 0 given twice", marks=pytest.mark.slow),
     pytest.param("scripts/fault_report.py", ["--fault", "meteor"],
                  "fault_report.py: error: --fault ['meteor'] matches none of", marks=pytest.mark.slow),
+    pytest.param("scripts/model_error_table.py", ["{file}"],
+                 "model_error_table.py: error: {file}: not a readable wtw-evaluate JSON file", marks=pytest.mark.slow),
+    ("scripts/model_error_table.py", ["{file}", "--target", "2"],
+     "model_error_table.py: error: --target = 2 is outside the allowed range (0, 1]"),
     pytest.param("scripts/lidar_ipc_compare.py", ["--policies", "nope"],
                  "lidar_ipc_compare.py: error: unknown policy 'nope'; valid:", marks=pytest.mark.slow),
 ])
