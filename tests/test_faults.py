@@ -308,6 +308,26 @@ def test_modal_model_error_moves_the_natural_frequencies_by_the_hand_value():
     assert {n for names in _ELASTODYN.values() for n in names} <= set(elastodyn.ADJUSTABLE)
 
 
+def test_lifted_rc_keeps_the_nominal_design_under_model_error(monkeypatch):
+    # the design (and so its cache file, named by the options and the turbine's nominal fingerprint) asked
+    # for on a perturbed env is the one asked for on the nominal env
+    lrc = import_module("baselines.lifted_rc")
+    asked = []
+
+    class _Asked(Exception):
+        pass
+
+    def fake_design(opts):
+        asked.append((opts, lrc._cache_path(opts)))
+        raise _Asked
+
+    monkeypatch.setattr(lrc, "design", fake_design)
+    for over in (None, {"model_error": {"stiffness": 0.1, "mass": -0.1, "damping": 0.2}}):
+        with pytest.raises(_Asked):
+            make_policy("lifted-rc", WindTurbineWakeEnv(scenario="steady-15", scenario_overrides=over))
+    assert len(asked) == 2 and asked[0] == asked[1]
+
+
 def test_zero_model_error_is_the_nominal_turbine_bit_for_bit():
     p = load_turbine("windpact-1.5mw")
     assert perturb(p, ModelError.from_spec({"stiffness": 0.0, "mass": 0.0, "damping": 0.0})) is p
