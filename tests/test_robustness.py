@@ -24,6 +24,11 @@ def test_kept_of_nominal_is_the_ratio_of_the_reductions():
     assert rows["stiffness=0.1", "fast-pid"]["kept"] is None
     assert rows["mass=-0.1", "lifted-rc"]["kept"] == pytest.approx(0.2)
     assert not rows["mass=-0.1", "lifted-rc"]["stable"] and rows["stiffness=0.1", "lifted-rc"]["stable"]
+    # a policy that raises the load on the nominal turbine has no reduction to keep
+    up = _result({"fast-pid": 200e3, "lifted-rc": 210e3})
+    rows_up = model_error_rows([up, _result({"fast-pid": 200e3, "lifted-rc": 205e3}, {"model_error.mass": "0.1"})])
+    assert rows_up[-1]["kept"] is None and rows_up[-1]["reduction"] == pytest.approx(-0.025)
+    assert "| mass=0.1 | lifted-rc | 205.0 | +2.5 % | - (no nominal reduction) |" in markdown_table(rows_up)
     text = markdown_table(list(rows.values()))
     assert "| stiffness=0.1 | lifted-rc | 150.0 | -40.0 % | 80 % |" in text
     assert "| mass=-0.1 | lifted-rc | 180.0 | -10.0 % | 20 % (below target) |" in text

@@ -2,8 +2,9 @@
 controller keeps when the simulated turbine differs from the one it was designed for.
 
 "kept of nominal" = (reduction of the yaw DEL against the baseline policy under the same model error) /
-(the same reduction on the nominal turbine). A run is "stable" when it completed (no termination), the
-supervisor never shut the turbine down and every metric is finite.
+(the same reduction on the nominal turbine), undefined where the nominal reduction is not positive. A run
+is "stable" when it completed (no termination), the supervisor never shut the turbine down and every
+metric is finite.
 """
 from __future__ import annotations
 
@@ -87,7 +88,9 @@ def model_error_rows(results: Sequence[Mapping[str, Any]], key: str = "yaw_del")
             if pol != r["baseline"]:
                 row["reduction"] = reduction(r, pol, key)
                 if pol in nominal["policies"]:
-                    row["kept"] = row["reduction"] / reduction(nominal, pol, key)
+                    row["nominal_reduction"] = nom = reduction(nominal, pol, key)
+                    # a share of a reduction the policy does not make on the nominal turbine means nothing
+                    row["kept"] = row["reduction"] / nom if nom > 0 else None
             rows.append(row)
     return rows
 
@@ -101,8 +104,12 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], key: str = "yaw_del", targ
            "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         red = "-" if r["reduction"] is None else f"{-100 * r['reduction']:+.1f} %"
-        kept = "-" if r["kept"] is None or r["model_error"] == "nominal" else (
-            f"{100 * r['kept']:.0f} %" + ("" if r["kept"] >= target else " (below target)"))
+        if r["model_error"] == "nominal" or r["reduction"] is None:
+            kept = "-"
+        elif r["kept"] is None:
+            kept = "- (no nominal reduction)"
+        else:
+            kept = f"{100 * r['kept']:.0f} %" + ("" if r["kept"] >= target else " (below target)")
         out.append(f"| {r['model_error']} | {r['policy']} | {r[key]:.1f} | {red} | {kept} | "
                    f"{r['pitch_rate_max_deg_s']:.1f} | {r['max_rotor_speed_rpm']:.2f} | {r['notes']} |")
     return "\n".join(out)
