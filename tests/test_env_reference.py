@@ -1,0 +1,142 @@
+"""The env's results are frozen: short fixed-seed episodes reproduce, bit for bit, the observations, rewards,
+flags and every ``info`` value (with its Python type) recorded from main at e17cbc5, before the env's
+Python path was made cheaper (issue 10 item 5). Cases: the default scenario (ideal sensors, random IPC
+actions); turbulent wake with realistic sensors, a lidar in the observation, sensor and pitch faults and a
+grid loss (supervisor shutdown); a vector env with autoresets and an overspeed termination.
+
+Regenerate ``tests/data/env_reference.npz`` only for a deliberate change of results:
+``PYTHONPATH=. python tests/test_env_reference.py`` (and say why in the commit).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import wind_turbine_env  # noqa: F401  (registers the env)
+from wind_turbine_env.env import WindTurbineWakeEnv
+
+DATA = Path(__file__).parent / "data" / "env_reference.npz"
+
+FAULTY = dict(scenario="turbulent-wake", episode_duration=6.0, lidar="lidar-4beam", lidar_observations=True,
+              scenario_overrides={"sensors": "realistic", "faults": [
+                  {"type": "sensor_drift", "signal": "rotor_speed", "time": 0.5, "rate": 0.5},
+                  {"type": "sensor_stuck", "signal": "flap_moment2", "time": 1.0},
+                  {"type": "pitch_stuck", "blade": 3, "time": 1.5},
+                  {"type": "grid_loss", "time": 2.5}]})
+RUNAWAY = dict(scenario="steady-15", episode_duration=30.0, control_mode="full", torque_control="action")
+
+
+def _type(v) -> str:
+    if isinstance(v, np.ndarray):
+        return f"ndarray{v.shape}{v.dtype}"
+    return type(v).__name__
+
+
+def _flat(info: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in info.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}/"))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def _single(kwargs: dict, seed: int, n: int, scale: float) -> dict[str, np.ndarray]:
+    env = WindTurbineWakeEnv(**kwargs)
+    rng = np.random.default_rng(seed + 1000)
+    obs, info = env.reset(seed=seed)
+    rows = [(obs, 0.0, False, _flat(info))]
+    for _ in range(n):
+        a = (scale * rng.uniform(-1.0, 1.0, env.action_space.shape)).astype(np.float32)
+        obs, r, term, trunc, info = env.step(a)
+        rows.append((obs, r, term, _flat(info)))
+        if term:
+            break
+    keys = sorted(set().union(*(f for *_, f in rows)))
+    rec = {"obs": np.array([o for o, *_ in rows]), "reward": np.array([r for _, r, *_ in rows]),
+           "terminated": np.array([t for _, _, t, _ in rows])}
+    for k in keys:  # a key missing in a row (termination) is recorded as ""
+        vals = [f.get(k, "") for *_, f in rows]
+        rec["info/" + k] = np.array([str(v) if isinstance(v, str) else v for v in vals])
+        rec["type/" + k] = np.array([_type(v) if k in f else "-" for v, (*_, f) in zip(vals, rows)])
+    return rec
+
+
+def _vector(kwargs: dict, seed: int, n: int, actions) -> dict[str, np.ndarray]:
+    venv = gym.make_vec("WindTurbineWake-v0", **kwargs)
+    obs, infos = venv.reset(seed=seed)
+    rows = [(obs, np.zeros(venv.num_envs), np.zeros(venv.num_envs, bool), np.zeros(venv.num_envs, bool),
+             _flat(infos))]
+    for k in range(n):
+        obs, r, term, trunc, infos = venv.step(actions(k))
+        rows.append((obs, r, term, trunc, _flat(infos)))
+    keys = sorted(set().union(*(f for *_, f in rows)))
+    rec = {"obs": np.array([o for o, *_ in rows]), "reward": np.array([r for _, r, *_ in rows]),
+           "terminated": np.array([t for _, _, t, *_ in rows]), "truncated": np.array([t for *_, t, _ in rows])}
+    nb = venv.num_envs
+    for k in keys:
+        vals = [f.get(k, np.full(nb, "", object) if not k.startswith("_") else np.zeros(nb, bool)) for *_, f in rows]
+        rec["info/" + k] = np.array([v.astype(str) if v.dtype == object else v for v in vals])
+        rec["type/" + k] = np.array([_type(f[k]) if k in f else "-" for *_, f in rows])
+    return rec
+
+
+def _runaway_actions(k: int) -> np.ndarray:
+    a = np.zeros((2, 4), np.float32)
+    a[0] = -1.0  # fine pitch, no generator torque: overspeed
+    a[1, :3] = -0.9
+    a[1, 3] = 0.0 if k % 2 else 0.1
+    return a
+
+
+CASES = {
+    "ideal": lambda: _single({"episode_duration": 30.0}, 3, 100, 0.5),
+    "faulty": lambda: _single(FAULTY, 5, 140, 0.3),
+    "vector": lambda: _vector({**FAULTY, "num_envs": 3, "max_episode_steps": 50}, 20, 130,
+                              lambda k: np.full((3, 3), 0.2 * np.sin(0.1 * k), np.float32)),
+    "runaway": lambda: _vector({**RUNAWAY, "num_envs": 2, "max_episode_steps": None}, 7, 170, _runaway_actions),
+}
+
+
+def record() -> dict[str, np.ndarray]:
+    return {f"{case}:{k}": v for case, make in CASES.items() for k, v in make().items()}
+
+
+@pytest.fixture(scope="module")
+def reference():
+    with np.load(DATA) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    if a.dtype.kind in "US":
+        return a.shape == b.shape and bool(np.all(a == b))
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_episode_is_bit_identical_to_the_reference(case, reference):
+    got = {f"{case}:{k}": v for k, v in CASES[case]().items()}
+    ref = {k: v for k, v in reference.items() if k.startswith(case + ":")}
+    assert sorted(got) == sorted(ref)
+    bad = [k for k in ref if not _same(got[k], ref[k])]
+    assert not bad, f"differs from the reference: {bad}"
+
+
+def test_reference_cases_reach_what_they_cover(reference):
+    r = reference
+    assert set(r["faulty:info/supervisor"]) >= {"running", "shutting down"}
+    assert r["faulty:obs"].shape[1] > 17 and r["faulty:info/measured/lidar_los"].ndim == 3
+    assert r["vector:truncated"].any() and np.all(r["vector:info/time"][r["vector:truncated"].argmax(0) + 1] == 0)
+    term = r["runaway:terminated"]
+    assert term[:, 0].sum() >= 2  # sub-env 0 runs away again after its autoreset
+    assert any("rotor overspeed" in s for s in r["runaway:info/termination"][:, 0])
+
+
+if __name__ == "__main__":
+    np.savez_compressed(DATA, **record())
+    print(f"wrote {DATA}")
