@@ -114,6 +114,11 @@ class FastPitchController:
         self._r = _rk4_factor(-self._a * h)
         self._g = (1.0 - self._r) * self._b / self._a if self._a != 0.0 else self._b * h
         self._ki_h = params.integral_gain * h  # TF1 = k/s: RK4 is exact for a held input
+        p = params  # the constants of CTRL4 packed once (one array argument: a cheap compiled call)
+        self._coef = np.array([p.schedule_pitch_start, p.schedule_pitch_end, p.schedule_coefficient,
+                               p.schedule_exponent, p.speed_setpoint, -p.error_gain / RPM, p.antiwindup_gain,
+                               self._ki_h, self._r, self._g, self._d, np.rad2deg(p.pitch_min),
+                               np.rad2deg(p.pitch_max)])
         self.x_int = np.zeros(batch)    # TF1 state = integral pitch demand [deg]
         self.x_lead = np.zeros(batch)   # TF2 state [deg]
         self.windup = np.zeros(batch)   # AW [deg]
@@ -140,34 +145,61 @@ class FastPitchController:
     def update(self, rotor_speed: np.ndarray, pitch: np.ndarray) -> np.ndarray:
         """One sample: measured LSS ``rotor_speed`` (B,) [rad/s] and collective ``pitch`` (B,) [rad] for
         the schedule. Returns the saturated collective demand (B,) [rad] (an internal buffer)."""
-        p = self.params
-        _update(self.x_int, self.x_lead, self.windup, self.demand, rotor_speed, pitch, p.schedule_pitch_start,
-                p.schedule_pitch_end, p.schedule_coefficient, p.schedule_exponent, p.speed_setpoint,
-                -p.error_gain / RPM, p.antiwindup_gain, self._ki_h, self._r, self._g, self._d,
-                np.rad2deg(p.pitch_min), np.rad2deg(p.pitch_max))
+        _update(self.x_int, self.x_lead, self.windup, self.demand, rotor_speed, pitch, self._coef)
+        return self.demand
+
+    def update_measured(self, meas: np.ndarray, i_speed: int, i_pitch: int) -> np.ndarray:
+        """:meth:`update` from the measured outputs ``meas`` (B, n): rotor speed in column ``i_speed``, the
+        collective the mean of the three blade pitches in columns ``i_pitch`` .. ``i_pitch + 2`` (summed in
+        numpy's order: the same bits as ``meas[:, i_pitch:i_pitch + 3].mean(1)``), in one compiled call."""
+        _update_measured(self.x_int, self.x_lead, self.windup, self.demand, meas, i_speed, i_pitch, self._coef)
         return self.demand
 
 
+@njit(cache=True, inline="always")
+def _ctrl4(i, om, pitch, x_int, x_lead, windup, demand, c):
+    """PitchCntrl_ACH CTRL4 for turbine ``i`` (TF1 = integral, TF2 = lead-lag, AW back-calculation);
+    ``c`` = (gs_a, gs_b, gs_c, gs_p, setpoint, k_err, k_aw, ki_h, r, g, d, dmin, dmax)."""
+    th = min(max(pitch, c[0]), c[1])
+    gs = c[2] * th ** c[3]                              # GS = a sat(theta)^p
+    u1 = gs * c[5] * (om - c[4])                        # GS CNST(1) (CNST(2) - Omega) [rpm]
+    u2 = gs * c[6] * windup[i]                          # GS k_aw AW
+    x_int[i] += c[7] * (u1 - u2)                        # TF1: PHI0 = x after the step
+    x_lead[i] = c[8] * x_lead[i] + c[9] * u1            # TF2 state after the RK4 step
+    phi1 = x_int[i] + x_lead[i] + c[10] * u1            # PHI1 = PHI0 + TF2 output [deg]
+    phi2 = min(max(phi1, c[11]), c[12])
+    windup[i] = phi1 - phi2                             # AW = PHI1 - PHI2 [deg]
+    demand[i] = phi2 * (np.pi / 180.0)
+
+
 @njit(cache=True)
-def _update(x_int, x_lead, windup, demand, rotor_speed, pitch, gs_a, gs_b, gs_c, gs_p, setpoint, k_err, k_aw,
-            ki_h, r, g, d, dmin, dmax):
-    """PitchCntrl_ACH CTRL4 for each turbine (TF1 = integral, TF2 = lead-lag, AW back-calculation)."""
+def _update(x_int, x_lead, windup, demand, rotor_speed, pitch, c):
     for i in range(x_int.shape[0]):
-        th = min(max(pitch[i], gs_a), gs_b)
-        gs = gs_c * th ** gs_p                              # GS = a sat(theta)^p
-        u1 = gs * k_err * (rotor_speed[i] - setpoint)       # GS CNST(1) (CNST(2) - Omega) [rpm]
-        u2 = gs * k_aw * windup[i]                          # GS k_aw AW
-        x_int[i] += ki_h * (u1 - u2)                        # TF1: PHI0 = x after the step
-        x_lead[i] = r * x_lead[i] + g * u1                  # TF2 state after the RK4 step
-        phi1 = x_int[i] + x_lead[i] + d * u1                # PHI1 = PHI0 + TF2 output [deg]
-        phi2 = min(max(phi1, dmin), dmax)
-        windup[i] = phi1 - phi2                             # AW = PHI1 - PHI2 [deg]
-        demand[i] = phi2 * (np.pi / 180.0)
+        _ctrl4(i, rotor_speed[i], pitch[i], x_int, x_lead, windup, demand, c)
 
 
-def servodyn_torque(generator_speed: np.ndarray | float, params: TurbineParams) -> np.ndarray:
+@njit(cache=True)
+def _update_measured(x_int, x_lead, windup, demand, meas, i_speed, i_pitch, c):
+    for i in range(x_int.shape[0]):
+        # numpy's mean adds from +0.0: ((0 + a) + b) + c (the sign of an all-zero sum included)
+        th = (((0.0 + meas[i, i_pitch]) + meas[i, i_pitch + 1]) + meas[i, i_pitch + 2]) / 3.0
+        _ctrl4(i, meas[i, i_speed], th, x_int, x_lead, windup, demand, c)
+
+
+def servodyn_torque(generator_speed: np.ndarray | float, params: TurbineParams,
+                    out: np.ndarray | None = None) -> np.ndarray:
     """ServoDyn VSContrl = 1 torque law [N m HSS] from the generator speed [rad/s HSS]:
-    ``K w^2`` below rated generator speed, rated torque at and above it."""
+    ``K w^2`` below rated generator speed, rated torque at and above it. Into ``out`` (a contiguous float
+    array of the speeds' shape) if given: no allocation, for the env's step."""
     w = np.asarray(generator_speed, float)
-    return np.where(w >= params.rated_generator_speed, params.rated_generator_torque,
-                    params.region2_torque_constant * w * w)
+    if out is None:
+        out = np.empty(w.shape)
+    _torque_law(w.reshape(-1), params.rated_generator_speed, params.rated_generator_torque,
+                params.region2_torque_constant, out.reshape(-1))
+    return out
+
+
+@njit(cache=True)
+def _torque_law(w, w_rated, t_rated, k, out):
+    for i in range(w.shape[0]):
+        out[i] = t_rated if w[i] >= w_rated else k * w[i] * w[i]

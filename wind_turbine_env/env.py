@@ -8,7 +8,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .env_config import EnvConfig, arguments_table
-from .env_core import OBS_BOUND, OBS_NAMES, TurbineBatch, _OBS_SPEC
+from .env_core import OBS_BOUND, OBS_NAMES, TurbineBatch, _OBS_SPEC, _clip_actions
 from .params import ParameterError
 
 
@@ -188,22 +188,22 @@ class WindTurbineWakeEnv(gym.Env):
         return self.core.observation()[0], self._info()
 
     def step(self, action):
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (self.core.n_action,):
-            raise ValueError(f"action must have shape ({self.core.n_action},), got {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a.tolist()}")
-        np.clip(a, -1.0, 1.0, out=self._action[0])
-        self.core.commands(self._action)
-        terminated = bool(self.core.advance()[0])
-        reward, terms = self.core.reward()
+        core = self.core
+        a = np.asarray(action, dtype=float).reshape(1, -1)
+        if a.shape[1] != core.n_action:
+            raise ValueError(f"action must have shape ({core.n_action},), got {np.shape(action)}")
+        if not _clip_actions(a, self._action):  # clipped into self._action if finite
+            raise ValueError(f"action must be finite, got {a[0].tolist()}")
+        core.commands(self._action)
+        terminated = bool(core.advance()[0])
+        reward, terms = core.reward()
         info = self._info(terms)
         if terminated:
-            info["termination"] = str(self.core.end[0])
+            info["termination"] = str(core.end[0])
         if self.render_mode is not None:
             self._history.append(info["yaw_moment"])
             self._history = self._history[-400:]
-        return self.core.observation()[0], float(reward[0]), terminated, False, info
+        return core.observation()[0], float(reward[0]), terminated, False, info
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -99,8 +99,11 @@ def _observe(out, cols, prev_action, offset, scale, i_az, k_sin, k_act, bound, o
 
 
 @njit(cache=True)
-def _reward(out, i_yaw, i_rate, i_power, power_set, yaw_ref, rate_max, w_rate, w_power, rated, terms):
-    """Reward terms (3, B): -(M_yaw/yaw_ref)^2, -w_rate mean_i (rate_i/rate_max)^2, -w_power shortfall."""
+def _reward(out, i_yaw, i_rate, i_power, power_set, c, terms):
+    """Reward terms (3, B): -(M_yaw/yaw_ref)^2, -w_rate mean_i (rate_i/rate_max)^2, -w_power shortfall,
+    and their sum in row 3 (added as numpy's ``sum(axis=0)``: from +0.0, in row order);
+    ``c`` = (yaw_ref, rate_max, w_rate, w_power, rated power)."""
+    yaw_ref, rate_max, w_rate, w_power, rated = c[0], c[1], c[2], c[3], c[4]
     for b in range(out.shape[0]):
         y = out[b, i_yaw] / yaw_ref
         terms[0, b] = -(y * y)
@@ -110,6 +113,30 @@ def _reward(out, i_yaw, i_rate, i_power, power_set, yaw_ref, rate_max, w_rate, w
             acc += r * r
         terms[1, b] = -w_rate * (acc / 3.0)
         terms[2, b] = -w_power * max(0.0, power_set[b] - out[b, i_power]) / rated
+        terms[3, b] = ((0.0 + terms[0, b]) + terms[1, b]) + terms[2, b]
+
+
+@njit(cache=True)
+def _beyond_limits(out, i_speed, speed_limit, i_clearance) -> bool:
+    """True if any turbine's rotor speed exceeds ``speed_limit`` or its tip clearance is <= 0."""
+    for b in range(out.shape[0]):
+        if out[b, i_speed] > speed_limit or out[b, i_clearance] <= 0.0:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _clip_actions(a, out) -> bool:
+    """``out = clip(a, -1, 1)`` (B, n) if every entry of ``a`` is finite (then True); else False and
+    ``out`` unchanged."""
+    for b in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            if not np.isfinite(a[b, k]):
+                return False
+    for b in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            out[b, k] = min(max(a[b, k], -1.0), 1.0)
+    return True
 
 
 def _truncated_weibull(rng: np.random.Generator, a: float, k: float) -> float:
@@ -199,6 +226,14 @@ class TurbineBatch:
         self.mean_speed = np.zeros(batch)
         self.steps = np.zeros(batch, np.int64)
         self.end = np.full(batch, "", dtype=object)   # why each turbine's episode ended ("" = running)
+        self._ended = False                            # any entry of ``end`` set by the last step
+        self.terminated = np.zeros(batch, bool)
+        # the step's constants, looked up once
+        self._i = {k: O[k] for k in ("time", "rotor_speed", "generator_speed", "pitch1", "tip_clearance",
+                                     "azimuth", "pitch_rate1", "power")}
+        self._i_sin, self._i_act = OBS_NAMES.index("sin_azimuth"), OBS_NAMES.index("prev_action1")
+        w = self.weights
+        self._reward_coef = np.array([w.yaw_ref, p.pitch_rate_max, w.pitch_rate, w.power, p.rated_power])
 
     # ----------------------------------------------------------------------------------------- set-up
     def _trim(self, speed: float, shear: float | None):
@@ -293,20 +328,24 @@ class TurbineBatch:
         else:
             self.pitch_ref[:] = p.pitch_min + 0.5 * (a[:, :3] + 1.0) * (p.pitch_max - p.pitch_min)
         if self.torque_control == "law":
-            self.torque_ref[:] = servodyn_torque(self.meas[:, O["generator_speed"]], p)
+            servodyn_torque(self.meas[:, self._i["generator_speed"]], p, out=self.torque_ref)
         else:
             self.torque_ref[:] = 0.5 * (a[:, 3] + 1.0) * p.generator_torque_max
         self.prev_action[:] = a[:, :3]
 
     def advance(self) -> np.ndarray:
         """One control period; returns the terminated flags (B,), the reasons in ``self.end``."""
-        self.end[:] = ""
+        if self._ended:
+            self.end[:] = ""
+        ended = False
+        ix = self._i
         sup = self.supervisor
         sup.apply(self.pitch_ref, self.torque_ref, self.state.pitch)
         try:
             out = self.sim.step(self.state, sup.pitch_act, sup.torque_act)
-            self.out[:] = out
+            np.copyto(self.out, out)
         except NonFiniteStateError as e:  # rare: find every bad turbine, keep the others' outputs
+            ended = True
             self.out[:] = self.sim.outputs
             for i in np.flatnonzero(self.sim.status):
                 self.end[i] = f"non-finite state ({e})" if len(self.end) == 1 else f"non-finite state in turbine {i}"
@@ -314,44 +353,43 @@ class TurbineBatch:
         self.steps += 1
         meas = self.sensors.measure(self.out)
         if self.lidar is not None:
-            self.lidar.measure(self.sim, self.out[:, O["time"]], self.steps)
-        i_p = O["pitch1"]
-        sup.check(self.out[:, O["time"]], meas[:, O["rotor_speed"]], meas[:, i_p:i_p + 3])
-        om = self.out[:, O["rotor_speed"]]
-        over = om > self.overspeed_limit
-        if over.any():
-            for i in np.flatnonzero(over):
+            self.lidar.measure(self.sim, self.out[:, ix["time"]], self.steps)
+        i_om, i_p = ix["rotor_speed"], ix["pitch1"]
+        sup.check(self.out[:, ix["time"]], meas[:, i_om], meas[:, i_p:i_p + 3])
+        if _beyond_limits(self.out, i_om, self.overspeed_limit, ix["tip_clearance"]):  # rare
+            ended = True
+            om = self.out[:, i_om]
+            for i in np.flatnonzero(om > self.overspeed_limit):
                 if not self.end[i]:
                     self.end[i] = (f"rotor overspeed: {om[i] / RPM:.2f} rpm above the limit "
                                    f"{self.overspeed_limit / RPM:.2f} rpm")
-        clr = self.out[:, O["tip_clearance"]]
-        strike = clr <= 0.0
-        if strike.any():
-            for i in np.flatnonzero(strike):
+            clr = self.out[:, ix["tip_clearance"]]
+            for i in np.flatnonzero(clr <= 0.0):
                 if not self.end[i]:
                     self.end[i] = f"tower strike: tip-tower clearance {clr[i]:.3f} m <= 0"
         if self.control_mode == "ipc":
-            self.pitch_ctrl.update(meas[:, O["rotor_speed"]], meas[:, i_p:i_p + 3].mean(1))
-        self.terminated = self.end != ""
+            self.pitch_ctrl.update_measured(meas, i_om, i_p)
+        self._ended = ended
+        self.terminated = self.end != "" if ended else np.zeros(self.batch, bool)
         return self.terminated
 
     def observation(self) -> np.ndarray:
         """Normalised observations (B, n_obs) float32, clipped to +-OBS_BOUND (documented)."""
         obs = np.empty((self.batch, len(self.obs_names)), np.float32)
         n = len(OBS_NAMES)
-        _observe(self.meas, self._obs_cols, self.prev_action, self.obs_offset, self.obs_scale, O["azimuth"],
-                 OBS_NAMES.index("sin_azimuth"), OBS_NAMES.index("prev_action1"), OBS_BOUND, obs[:, :n])
+        _observe(self.meas, self._obs_cols, self.prev_action, self.obs_offset, self.obs_scale, self._i["azimuth"],
+                 self._i_sin, self._i_act, OBS_BOUND, obs[:, :n])
         if n < obs.shape[1]:
             np.clip(self.lidar.los.reshape(self.batch, -1) / LIDAR_SCALE, -OBS_BOUND, OBS_BOUND, out=obs[:, n:],
                     casting="unsafe")
         return obs
 
     def reward(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        w, p = self.weights, self.params
-        terms = np.empty((3, self.batch))
-        _reward(self.out, self.i_yaw, O["pitch_rate1"], O["power"], self.power_set, w.yaw_ref,
-                p.pitch_rate_max, w.pitch_rate, w.power, p.rated_power, terms)
-        return terms.sum(axis=0), {"yaw": terms[0], "pitch_rate": terms[1], "power": terms[2]}
+        """The rewards (B,) and their terms, each (B,)."""
+        terms = np.empty((4, self.batch))
+        _reward(self.out, self.i_yaw, self._i["pitch_rate1"], self._i["power"], self.power_set, self._reward_coef,
+                terms)
+        return terms[3], {"yaw": terms[0], "pitch_rate": terms[1], "power": terms[2]}
 
     def info(self) -> dict[str, np.ndarray]:
         """Physical signals of the step (SI), batched: scalars (B,), per-blade entries (B, 3)."""
@@ -378,19 +416,21 @@ class TurbineBatch:
 
     def info_single(self, b: int = 0) -> dict:
         """The same for one turbine as Python floats and (3,) arrays (the single env's ``info``)."""
-        o = self.out[b]
-        info = {k: float(o[i]) for k, i in INFO_SCALARS}
-        info["yaw_moment"] = float(o[self.i_yaw])
+        row = self.out[b]
+        o = row.tolist()  # Python floats, as float(row[i])
+        info = {k: o[i] for k, i in INFO_SCALARS}
+        info["yaw_moment"] = o[self.i_yaw]
         for k, i in INFO_BLADES:
-            info[k] = o[i:i + 3].copy()
+            info[k] = row[i:i + 3].copy()
         info["pitch_demand"] = self.pitch_ref[b].copy()
         info["power_setpoint"] = float(self.power_set[b])
         info["mean_wind"] = float(self.mean_speed[b])
-        m = self.meas[b]
-        meas = {k: float(m[i]) for k, i in MEASURED_SCALARS}
-        meas["yaw_moment"] = float(m[self.i_yaw])
+        mrow = self.meas[b]
+        m = mrow.tolist()
+        meas = {k: m[i] for k, i in MEASURED_SCALARS}
+        meas["yaw_moment"] = m[self.i_yaw]
         for k, i in MEASURED_BLADES:
-            meas[k] = m[i:i + 3].copy()
+            meas[k] = mrow[i:i + 3].copy()
         meas.update(pitch_demand=info["pitch_demand"], power_setpoint=info["power_setpoint"],
                     mean_wind=float(self.scada_wind[b]))
         if self.lidar is not None:

@@ -15,7 +15,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .env_config import EnvConfig
-from .env_core import OBS_BOUND, OBS_NAMES, TurbineBatch
+from .env_core import OBS_BOUND, OBS_NAMES, TurbineBatch, _clip_actions
 from .params import ParameterError, Quantity
 
 NUM_ENVS = Quantity("-", 1, 100_000, integer=True)
@@ -98,9 +98,8 @@ class WindTurbineWakeVectorEnv(gym.vector.VectorEnv):
         a = np.asarray(actions, dtype=float)
         if a.shape != (self.num_envs, self.core.n_action):
             raise ValueError(f"actions must have shape ({self.num_envs}, {self.core.n_action}), got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not _clip_actions(a, self._act):  # clipped into self._act if finite
             raise ValueError("actions must be finite")
-        np.clip(a, -1.0, 1.0, out=self._act)
         core = self.core
         core.commands(self._act)
         terminated = core.advance().copy()
