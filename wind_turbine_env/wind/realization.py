@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .config import WindConfig
 from .files import FullField, UniformWind, WindFileError, read_wind_file
@@ -59,10 +60,16 @@ def _ou(rng: np.random.Generator, n: int, dt: float, tau: float, std: float) -> 
     xi = rng.standard_normal(n)
     x = np.empty(n)
     x[0] = std * xi[0]
-    s = std * np.sqrt(1.0 - rho * rho)
-    for i in range(1, n):
-        x[i] = rho * x[i - 1] + s * xi[i]
+    _ou_recursion(xi, rho, std * np.sqrt(1.0 - rho * rho), x)
     return x
+
+
+@njit(cache=True)
+def _ou_recursion(xi, rho, s, x):  # pragma: no cover - compiled
+    """``x[i] = rho x[i - 1] + s xi[i]`` for i >= 1 (the same operations as the Python loop it replaced:
+    a reset draws six of these 12,000-sample paths)."""
+    for i in range(1, x.shape[0]):
+        x[i] = rho * x[i - 1] + s * xi[i]
 
 
 _FILE_CACHE: dict[tuple, FullField | UniformWind] = {}
