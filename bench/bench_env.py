@@ -1,8 +1,12 @@
-"""Env throughput with the FAST baseline (issue #3 target: >= 5,000 env steps/s single env = 125x real time).
+"""Env throughput with the FAST baseline, and the cost of a reset (issue #10 targets: >= 15,000 steps/s
+single env, >= 40,000 aggregate in the 16-env vector env, a turbulent-wake reset <= 50 ms per turbine).
 
     python bench/bench_env.py [--steps 8000] [--num-envs 16] [--scenario thesis-acceptance]
+                              [--resets 4] [--reset-scenario turbulent-wake]
 
-Prints wall and process-CPU rates (the CPU figure is not slowed by other processes on a shared machine).
+Prints wall and process-CPU rates (the CPU figure is less slowed by other processes on a shared machine),
+then the warm reset (wind field, trim from its cache, state; after two resets that load everything)
+of a single env and of the vector env, per turbine, over ``--resets`` seeds (0: skipped).
 """
 from __future__ import annotations
 
@@ -19,6 +23,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=8000)
     ap.add_argument("--num-envs", type=int, default=16)
     ap.add_argument("--scenario", default="thesis-acceptance")
+    ap.add_argument("--resets", type=int, default=4)
+    ap.add_argument("--reset-scenario", default="turbulent-wake")
     a = ap.parse_args(argv)
     import gymnasium as gym
 
@@ -47,6 +53,19 @@ def main(argv=None) -> int:
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     tot = n * a.num_envs
     print(f"vector env x{a.num_envs}:   {tot / wall:8.0f} steps/s wall (aggregate), {tot / cpu:8.0f} steps/s CPU")
+    if a.resets > 0:
+        env = gym.make("WindTurbineWake-v0", scenario=a.reset_scenario)
+        venv = gym.make_vec("WindTurbineWake-v0", num_envs=a.num_envs, scenario=a.reset_scenario)
+        for name, e, nb in (("single env", env, 1), (f"vector env x{a.num_envs}", venv, a.num_envs)):
+            e.reset(seed=0)
+            e.reset(seed=1000)
+            t0, c0 = time.perf_counter(), time.process_time()
+            for s in range(a.resets):
+                e.reset(seed=1 + s * nb)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            n = a.resets * nb
+            print(f"reset {a.reset_scenario}, {name}: {1e3 * cpu / n:7.1f} ms CPU, {1e3 * wall / n:7.1f} ms wall "
+                  f"per turbine")
     return 0
 
 

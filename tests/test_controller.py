@@ -80,3 +80,32 @@ def test_servodyn_torque_law(windpact):
     assert t[0] == pytest.approx(0.002585 * 1000.0**2)
     assert t[1] == pytest.approx(0.002585 * 1799.0**2)
     assert t[2] == pytest.approx(8376.58) and t[3] == pytest.approx(8376.58)
+
+
+def test_update_measured_equals_update_of_the_mean_pitch_bit_for_bit(fp):
+    """The env's one-call form (speed and the three pitches read from the measured outputs) gives the bits
+    of ``update(speed, meas[:, pitches].mean(1))``, signed zeros included."""
+    rng = np.random.default_rng(4)
+    a, b = FastPitchController(fp, 5), FastPitchController(fp, 5)
+    for c in (a, b):
+        c.reset(np.deg2rad([3.0, 8.0, 15.0, 25.0, 2.6]), fp.speed_setpoint)
+    for _ in range(200):
+        meas = rng.normal(0.0, 1.0, (5, 9))
+        meas[:, 1] = fp.speed_setpoint * (1.0 + 0.05 * rng.standard_normal(5))
+        meas[:, 4:7] = np.deg2rad(rng.uniform(0.0, 30.0, (5, 3)))
+        meas[0, 4:7] = -0.0
+        a.update(meas[:, 1], meas[:, 4:7].mean(1))
+        b.update_measured(meas, 1, 4)
+        for f in ("x_int", "x_lead", "windup", "demand"):
+            assert getattr(a, f).tobytes() == getattr(b, f).tobytes(), f
+
+
+def test_servodyn_torque_into_a_buffer_is_the_same(windpact):
+    w = np.array([0.0, 50.0, windpact.rated_generator_speed, 1e3, np.nan])
+    out = np.full(5, -1.0)
+    assert servodyn_torque(w, windpact, out=out) is out
+    np.testing.assert_array_equal(out, servodyn_torque(w, windpact))
+    np.testing.assert_array_equal(out, np.where(w >= windpact.rated_generator_speed,
+                                                windpact.rated_generator_torque,
+                                                windpact.region2_torque_constant * w * w))
+    assert np.shape(servodyn_torque(100.0, windpact)) == ()
