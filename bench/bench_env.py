@@ -6,7 +6,9 @@ single env, >= 40,000 aggregate in the 16-env vector env, a turbulent-wake reset
 
 Prints wall and process-CPU rates (the CPU figure is less slowed by other processes on a shared machine),
 then the warm reset (wind field, trim from its cache, state; after two resets that load everything)
-of a single env and of the vector env, per turbine, over ``--resets`` seeds (0: skipped).
+of a single env and of the vector env, per turbine, over ``--resets`` seeds (0: skipped). ``--split``
+also times the compiled kernel call inside each step and prints the CPU spent outside it (the env's
+Python share: checks, sensors, supervisor, controller, observation, reward, info).
 """
 from __future__ import annotations
 
@@ -25,34 +27,61 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="thesis-acceptance")
     ap.add_argument("--resets", type=int, default=4)
     ap.add_argument("--reset-scenario", default="turbulent-wake")
+    ap.add_argument("--split", action="store_true", help="CPU per step inside and outside the kernel call")
     a = ap.parse_args(argv)
+    for k in ("steps", "num_envs"):
+        if getattr(a, k) < 1:
+            ap.error(f"--{k.replace('_', '-')} = {getattr(a, k)} must be >= 1")
+    if a.resets < 0:
+        ap.error(f"--resets = {a.resets} must be >= 0")
     import gymnasium as gym
 
     import wind_turbine_env  # noqa: F401
+    from wind_turbine_env import kernel, modal_kernel
+
+    kernel_cpu = [0.0]
+    if a.split:  # a CPU timer around the one kernel call of Simulator (both structures)
+        def timed(fn):
+            def call(*args):
+                c = time.process_time()
+                fn(*args)
+                kernel_cpu[0] += time.process_time() - c
+            return call
+        kernel.advance, modal_kernel.advance_modal = timed(kernel.advance), timed(modal_kernel.advance_modal)
+
+    def split(cpu: float, steps: int) -> str:
+        if not a.split:
+            return ""
+        k = kernel_cpu[0]
+        return (f"; per step {1e6 * cpu / steps:7.1f} us CPU, kernel {1e6 * k / steps:7.1f} us, outside "
+                f"{1e6 * (cpu - k) / steps:6.1f} us ({100 * (cpu - k) / cpu:4.1f} %)")
 
     env = gym.make("WindTurbineWake-v0", scenario=a.scenario)
     env.reset(seed=0)
     zero = np.zeros(3, np.float32)
     for _ in range(50):  # compile / warm up
         env.step(zero)
+    kernel_cpu[0] = 0.0
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(a.steps):
         env.step(zero)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     print(f"single env, fast-pid: {a.steps / wall:8.0f} steps/s wall ({a.steps * 0.025 / wall:5.0f}x real time), "
-          f"{a.steps / cpu:8.0f} steps/s CPU")
+          f"{a.steps / cpu:8.0f} steps/s CPU" + split(cpu, a.steps))
     venv = gym.make_vec("WindTurbineWake-v0", num_envs=a.num_envs, scenario=a.scenario)
     venv.reset(seed=0)
     z = np.zeros((a.num_envs, 3), np.float32)
     for _ in range(20):
         venv.step(z)
     n = max(1, a.steps // a.num_envs)
+    kernel_cpu[0] = 0.0
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n):
         venv.step(z)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     tot = n * a.num_envs
-    print(f"vector env x{a.num_envs}:   {tot / wall:8.0f} steps/s wall (aggregate), {tot / cpu:8.0f} steps/s CPU")
+    print(f"vector env x{a.num_envs}:   {tot / wall:8.0f} steps/s wall (aggregate), {tot / cpu:8.0f} steps/s CPU"
+          + split(cpu, n))
     if a.resets > 0:
         env = gym.make("WindTurbineWake-v0", scenario=a.reset_scenario)
         venv = gym.make_vec("WindTurbineWake-v0", num_envs=a.num_envs, scenario=a.reset_scenario)

@@ -14,6 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
                  "yaw_noise_floor.py: error: unknown scenario 'nope'", marks=pytest.mark.slow),  # each a subprocess
     pytest.param("bench/bench_env.py", ["--steps", "x"],
                  "bench_env.py: error: argument --steps: invalid int value: 'x'", marks=pytest.mark.slow),
+    pytest.param("bench/bench_env.py", ["--resets", "-1"], "bench_env.py: error: --resets = -1 must be >= 0",
+                 marks=pytest.mark.slow),
+    pytest.param("bench/bench_env.py", ["--num-envs", "0"], "bench_env.py: error: --num-envs = 0 must be >= 1",
+                 marks=pytest.mark.slow),
     ("scripts/plot_rc_design.py", ["--out", "{file}/rc.png"], "plot_rc_design.py: error: --out '{file}/rc.png' "
                                                                "cannot be created: '{file}' is a file"),
     pytest.param("scripts/ipc_tradeoff.py", ["--seeds", "0", "0"],
