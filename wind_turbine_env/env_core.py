@@ -100,9 +100,9 @@ def _observe(out, cols, prev_action, offset, scale, i_az, k_sin, k_act, bound, o
 
 @njit(cache=True)
 def _reward(out, i_yaw, i_rate, i_power, power_set, c, terms):
-    """Reward terms (3, B): -(M_yaw/yaw_ref)^2, -w_rate mean_i (rate_i/rate_max)^2, -w_power shortfall,
-    and their sum in row 3 (added as numpy's ``sum(axis=0)``: from +0.0, in row order);
-    ``c`` = (yaw_ref, rate_max, w_rate, w_power, rated power)."""
+    """Reward terms in rows 0-2 of ``terms`` (4, B): -(M_yaw/yaw_ref)^2, -w_rate mean_i (rate_i/rate_max)^2,
+    -w_power shortfall; their sum in row 3 (added as numpy's ``sum(axis=0)`` adds: from +0.0, in row
+    order); ``c`` = (yaw_ref, rate_max, w_rate, w_power, rated power)."""
     yaw_ref, rate_max, w_rate, w_power, rated = c[0], c[1], c[2], c[3], c[4]
     for b in range(out.shape[0]):
         y = out[b, i_yaw] / yaw_ref
