@@ -117,6 +117,16 @@ def _reward(out, i_yaw, i_rate, i_power, power_set, c, terms):
 
 
 @njit(cache=True)
+def _ipc_references(a, max_ipc, demand, pitch_ref, prev_action):
+    """``ipc`` mode: pitch references (B, 3) = a_i max_ipc + the collective demand; the previous action
+    (B, 3) = a_i (the first three entries of ``a``)."""
+    for b in range(pitch_ref.shape[0]):
+        for i in range(3):
+            pitch_ref[b, i] = a[b, i] * max_ipc + demand[b]
+            prev_action[b, i] = a[b, i]
+
+
+@njit(cache=True)
 def _beyond_limits(out, i_speed, speed_limit, i_clearance) -> bool:
     """True if any turbine's rotor speed exceeds ``speed_limit`` or its tip clearance is <= 0."""
     for b in range(out.shape[0]):
@@ -323,15 +333,14 @@ class TurbineBatch:
         p = self.params
         a = action
         if self.control_mode == "ipc":
-            np.multiply(a[:, :3], self.max_ipc, out=self.pitch_ref)
-            self.pitch_ref += self.pitch_ctrl.demand[:, None]
+            _ipc_references(a, self.max_ipc, self.pitch_ctrl.demand, self.pitch_ref, self.prev_action)
         else:
             self.pitch_ref[:] = p.pitch_min + 0.5 * (a[:, :3] + 1.0) * (p.pitch_max - p.pitch_min)
+            self.prev_action[:] = a[:, :3]
         if self.torque_control == "law":
             servodyn_torque(self.meas[:, self._i["generator_speed"]], p, out=self.torque_ref)
         else:
             self.torque_ref[:] = 0.5 * (a[:, 3] + 1.0) * p.generator_torque_max
-        self.prev_action[:] = a[:, :3]
 
     def advance(self) -> np.ndarray:
         """One control period; returns the terminated flags (B,), the reasons in ``self.end``."""
