@@ -19,8 +19,9 @@ nonlinear model. The offsets u (3 blades x H steps) then solve the convex QP
                                                               makes them infeasible: the actuator clips)
 
 with M the forced response of the linear *periodic* model about the trimmed point (the simulator's own
-:func:`~wind_turbine_env.linearize.linearize_azimuths` at N azimuths of a third revolution, extended to the
-full revolution by the blade relabelling, FAST collective PI closed as in the lifted RC, ZOH at 25 ms),
+:func:`~wind_turbine_env.linearize.linearize_azimuths` at N azimuths of a third revolution, on the env's
+structure with its yaw load as the output, YawBrMzp on the modal default, extended to the full revolution by
+the blade relabelling, FAST collective PI closed as in the lifted RC, ZOH at 25 ms),
 each step's model chosen by the nominal azimuth and, among trimmed points at several mean winds, by the
 nominal collective pitch (gain schedule). The first ``replan`` seconds of u are applied in the
 nonlinear simulator; then the loop re-plans. The linear model thus only carries the *effect of the
@@ -47,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wind_turbine_env.controller import FastPitchController, servodyn_torque
+from wind_turbine_env.layout import YAW_LOAD_CHANNEL
 from wind_turbine_env.linearize import linearize_azimuths
 from wind_turbine_env.simulator import OUTPUT_INDEX as O, SimConfig
 from wind_turbine_env.trim import TrimError
@@ -54,10 +56,17 @@ from wind_turbine_env.turbine import load_turbine
 
 from .lifted_rc import cache_path, collective_loop
 
-_OUTPUTS = ("yaw_moment", "tilt_moment", "rotor_speed")  # the last is closed by the collective loop
-#: the structure the oracle's model and rollouts are built on (its yaw output is the hinge model's yaw load);
-#: the modal structure's oracle is not built yet, so the policy refuses a modal env
-MODEL_STRUCTURE = "hinge"
+#: the tilt load beside each structure's yaw load (:data:`~wind_turbine_env.layout.YAW_LOAD_CHANNEL`): the
+#: yaw-bearing tilt moment on the modal model, the aerodynamic rotor tilt moment on the hinge model
+TILT_LOAD_CHANNEL = {"hinge": "tilt_moment", "modal": "YawBrMyp"}
+assert set(TILT_LOAD_CHANNEL) == set(YAW_LOAD_CHANNEL)
+
+
+def model_outputs(config: SimConfig) -> tuple[str, str, str]:
+    """Outputs linearised for the oracle on ``config``'s structure: its yaw load, its tilt load and the rotor
+    speed (the last is closed by the collective loop and dropped)."""
+    return config.yaw_channel, TILT_LOAD_CHANNEL[config.structure], "rotor_speed"
+
 #: mean winds [m/s] of the gain schedule: trimmed pitch 2.6 (11 m/s, below rated) to 24.5 deg (22.5 m/s)
 SCHEDULE = (11.0, 11.5, 12.0, 13.0, 14.0, 15.0, 16.5, 18.0, 20.0, 22.5)
 
@@ -75,6 +84,7 @@ class PeriodicModel:
     wind_speed: float
     shear: float | None
     pitch: float    # trimmed collective pitch [rad]
+    structure: str  # the structural model linearised (SimConfig.structure)
 
     @property
     def dpsi(self) -> float:
@@ -85,29 +95,29 @@ class PeriodicModel:
 
 
 def periodic_model(turbine: str = "windpact-1.5mw", wind_speed: float = 15.0, shear: float | None = None,
-                   control_dt: float = 0.025, cache: bool = True) -> PeriodicModel:
+                   control_dt: float = 0.025, cache: bool = True, structure: str | None = None) -> PeriodicModel:
     """Linearise at psi_m = m (2 pi/3)/N, m = 0..N-1 (N control steps per third revolution at rated speed),
     close the FAST collective loop (:func:`baselines.lifted_rc.collective_loop`) and extend to the full
     revolution: at psi + s 2pi/3 the model is the one at psi with the blades relabelled s times
-    (A = P^-s A_m P^s, B = P^-s B_m Pu^s, C = C_m P^s). Cached on disk."""
+    (A = P^-s A_m P^s, B = P^-s B_m Pu^s, C = C_m P^s). ``structure`` the structural model linearised (None:
+    the turbine's default, as the lifted RC's :func:`~baselines.lifted_rc.design_config`); outputs
+    :func:`model_outputs`. Cached on disk."""
     p = load_turbine(turbine)
-    N = int(round((2 * np.pi / 3) / (p.rated_rotor_speed * control_dt)))
-    key = {"turbine": turbine, "wind": float(wind_speed), "shear": shear, "dt": control_dt, "N": N, "fmt": 2,
-           "structure": MODEL_STRUCTURE}
-    path = cache_path("preview_model", key)
+    cfg, N, path = _model_setup(turbine, wind_speed, shear, control_dt, structure)
+    outputs = model_outputs(cfg)
     if cache and path.is_file():
         z = np.load(path)
-        return PeriodicModel(z["A"], z["B"], z["C"], N, float(wind_speed), shear, float(z["pitch"]))
+        return PeriodicModel(z["A"], z["B"], z["C"], N, float(wind_speed), shear, float(z["pitch"]), cfg.structure)
     az = np.arange(N) * (2 * np.pi / 3) / N
     try:
-        models = linearize_azimuths(p, float(wind_speed), az, config=SimConfig(structure=MODEL_STRUCTURE),
-                                    outputs=_OUTPUTS, dt=control_dt, shear=shear)
+        models = linearize_azimuths(p, float(wind_speed), az, config=cfg, outputs=outputs, dt=control_dt,
+                                    shear=shear)
     except TrimError as e:
         raise ValueError(f"preview-oracle: no operating point at wind_speed = {wind_speed} m/s: {e}") from None
     A, Bp, _, C, P = collective_loop(models, p, turbine)
     Pu = np.eye(3)[[2, 0, 1]]  # new blade k = old blade k - 1, as P
     n = A[0].shape[0]
-    Af, Bf, Cf = np.zeros((3 * N, n, n)), np.zeros((3 * N, n, 3)), np.zeros((3 * N, len(_OUTPUTS) - 1, n))
+    Af, Bf, Cf = np.zeros((3 * N, n, n)), np.zeros((3 * N, n, 3)), np.zeros((3 * N, len(outputs) - 1, n))
     Ps, Pus = np.eye(n), np.eye(3)
     for s in range(3):
         for m in range(N):
@@ -121,7 +131,17 @@ def periodic_model(turbine: str = "windpact-1.5mw", wind_speed: float = 15.0, sh
             np.savez(path, A=Af, B=Bf, C=Cf, pitch=float(models[0].op.trim.pitch))
         except OSError:
             pass
-    return PeriodicModel(Af, Bf, Cf, N, float(wind_speed), shear, float(models[0].op.trim.pitch))
+    return PeriodicModel(Af, Bf, Cf, N, float(wind_speed), shear, float(models[0].op.trim.pitch), cfg.structure)
+
+
+def _model_setup(turbine: str, wind_speed: float, shear: float | None, control_dt: float, structure: str | None):
+    """The simulator set-up linearised, the steps per third revolution and the cache file of a periodic model
+    (keyed on the resolved structure and its outputs)."""
+    cfg = SimConfig.for_turbine(turbine, structure=structure, control_dt=control_dt)
+    N = int(round((2 * np.pi / 3) / (load_turbine(turbine).rated_rotor_speed * control_dt)))
+    key = {"turbine": turbine, "wind": float(wind_speed), "shear": shear, "dt": control_dt, "N": N, "fmt": 3,
+           "structure": cfg.structure, "outputs": model_outputs(cfg)}
+    return cfg, N, cache_path("preview_model", key, turbine)
 
 
 def forced_response(models, q: np.ndarray, q_end: np.ndarray, which: np.ndarray | None = None,
@@ -170,9 +190,13 @@ class PreviewOraclePolicy:
                  wind_speeds=SCHEDULE):
         u = env.unwrapped
         self.env, self.core = u, u.core
-        if u.core.config.structure != MODEL_STRUCTURE:
-            raise ValueError(f"preview-oracle: its model is the {MODEL_STRUCTURE} structure's, the env's structure "
-                             f"is {u.core.config.structure!r}; build the env with structure={MODEL_STRUCTURE!r}")
+        if (u.core.control_mode, u.core.torque_control) != (self.control_mode, self.torque_control):
+            raise ValueError(f"preview-oracle: control_mode = {u.core.control_mode!r}, torque_control = "
+                             f"{u.core.torque_control!r}; it plans offsets on the collective loop and the torque "
+                             f"law: build the env with control_mode='ipc', torque_control='law'")
+        # model and rollouts on the env's own structure; the rollouts read its yaw load
+        self.structure = u.core.config.structure
+        self.i_yaw = O[u.core.config.yaw_channel]
         dt = u.control_dt
         for name, v, lo, hi in (("horizon", horizon, 0.1, 30.0), ("replan", replan, dt, 30.0),
                                 ("yaw_ref", yaw_ref, 1.0, 1e8), ("w_u", w_u, 0.0, 1e3), ("w_du", w_du, 0.0, 1e3)):
@@ -216,7 +240,8 @@ class PreviewOraclePolicy:
         w = c.sim.winds[0]
         shear = round(float(w.shear_exponent), 3) if w.shear_code == 1 else None
         if not self.models or self.models[0].shear != shear:
-            self.models = [periodic_model(c.scenario.turbine, v, shear, c.control_dt) for v in self._winds]
+            self.models = [periodic_model(c.scenario.turbine, v, shear, c.control_dt, structure=self.structure)
+                           for v in self._winds]
             self._pitches = np.array([m.pitch for m in self.models])
         self._base_matrices()
 
@@ -242,8 +267,8 @@ class PreviewOraclePolicy:
     # ---------------------------------------------------------------------------------------- rollout
     def _rollout(self, offsets: np.ndarray):
         """Run the simulator ahead from the true state with ``offsets`` (H, 3) [rad]; restore everything.
-        Returns azimuth at the start and end of each step, yaw moment at the end, collective demand and
-        collective pitch at the start of each step."""
+        Returns azimuth at the start and end of each step, the structure's yaw load at the end, collective
+        demand and collective pitch at the start of each step."""
         c = self.core
         sim = c.sim
         st = c.state.copy()
@@ -267,7 +292,7 @@ class PreviewOraclePolicy:
                 o = sim.step(st, ref, tq)
                 out[:] = o[0]
                 psi1[k] = out[O["azimuth"]]
-                yaw[k] = out[O["yaw_moment"]]
+                yaw[k] = out[self.i_yaw]
                 ctl.update(o[:, O["rotor_speed"]], o[:, O["pitch1"]:O["pitch1"] + 3].mean(1))
         finally:
             sim.noises[:] = noises

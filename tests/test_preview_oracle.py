@@ -1,21 +1,40 @@
-"""preview-oracle: the full-revolution periodic model (blade relabelling) against a direct linearisation,
-its forced response against the nonlinear simulator, the look-ahead rollout (exact and side-effect free),
-the policy on a short run (constraints held, yaw taken away), bad options."""
+"""preview-oracle, on either structure (the modal default and the hinge model): the full-revolution
+periodic model (blade relabelling) against a direct linearisation, its forced response against the
+nonlinear simulator, the look-ahead rollout (exact and side-effect free), the policy on a short run
+(constraints held, yaw taken away), bad options."""
 import numpy as np
 import pytest
 
-from baselines.preview_oracle import PreviewOraclePolicy, forced_response, periodic_model
+from baselines.preview_oracle import (TILT_LOAD_CHANNEL, PreviewOraclePolicy, _model_setup, forced_response,
+                                      model_outputs, periodic_model)
 from wind_turbine_env.env import WindTurbineWakeEnv
-from wind_turbine_env.linearize import linearize_azimuths
-from wind_turbine_env.simulator import OUTPUT_INDEX as O, SimConfig
+from wind_turbine_env.layout import YAW_LOAD_CHANNEL
+from wind_turbine_env.linearize import LINEARISABLE_OUTPUTS, linearize_azimuths
+from wind_turbine_env.simulator import SimConfig
 from wind_turbine_env.turbine import load_turbine
 
+#: closed-loop states of the periodic model per structure: the linearised states (hinge 3 + 3 + 2 + 2 + 3 +
+#: generator lag; modal 13 coordinates + 13 rates + 3 drivetrain + 3 pitch + generator lag) and the 2 PI states
+N_STATES = {"hinge": 17, "modal": 35}
 
-@pytest.fixture(scope="module")
-def model(tmp_path_factory):
+
+@pytest.fixture(scope="module", params=["modal", "hinge"])
+def model(request, tmp_path_factory):
     import os
     os.environ["WTW_CACHE"] = str(tmp_path_factory.mktemp("cache"))
-    return periodic_model(wind_speed=15.0)
+    return periodic_model(wind_speed=15.0, structure=request.param)
+
+
+def test_model_outputs_are_the_structures_loads():
+    """The model's outputs are each structure's yaw load (YawBrMzp on the modal default) and its tilt load,
+    all linearisable; the cache key follows the structure, the default resolving to the modal one."""
+    assert set(TILT_LOAD_CHANNEL) == set(YAW_LOAD_CHANNEL)
+    assert model_outputs(SimConfig()) == ("YawBrMzp", "YawBrMyp", "rotor_speed")
+    assert model_outputs(SimConfig(structure="hinge")) == ("yaw_moment", "tilt_moment", "rotor_speed")
+    for s in YAW_LOAD_CHANNEL:
+        assert set(model_outputs(SimConfig(structure=s))) <= set(LINEARISABLE_OUTPUTS)
+    paths = {s: _model_setup("windpact-1.5mw", 15.0, None, 0.025, s)[2] for s in ("modal", "hinge", None)}
+    assert paths["modal"] == paths[None] != paths["hinge"]
 
 
 @pytest.mark.slow  # linearised model
@@ -24,12 +43,12 @@ def test_relabelled_model_matches_a_direct_linearisation(model):
     collective loop closed around a direct linearisation there gives the same A, B, C."""
     from baselines.lifted_rc import collective_loop
 
-    N = model.N
-    assert model.A.shape == (3 * N, 17, 17) and model.B.shape == (3 * N, 17, 3) and model.C.shape == (3 * N, 2, 17)
+    N, n = model.N, N_STATES[model.structure]
+    assert model.A.shape == (3 * N, n, n) and model.B.shape == (3 * N, n, 3) and model.C.shape == (3 * N, 2, n)
     p = load_turbine()
     q = N + 5
-    lin = linearize_azimuths(p, 15.0, [q * model.dpsi], outputs=("yaw_moment", "tilt_moment", "rotor_speed"),
-                             dt=0.025, config=SimConfig(structure="hinge"))
+    cfg = SimConfig(structure=model.structure)
+    lin = linearize_azimuths(p, 15.0, [q * model.dpsi], outputs=model_outputs(cfg), dt=0.025, config=cfg)
     A, B, _, C, _ = collective_loop(lin, p, "windpact-1.5mw")
     for got, want in ((model.A[q], A[0]), (model.B[q], B[0]), (model.C[q], C[0])):
         assert np.allclose(got, want, rtol=1e-6, atol=1e-6 * np.abs(want).max())
@@ -41,7 +60,7 @@ def test_relabelled_model_matches_a_direct_linearisation(model):
 def test_forced_response_predicts_the_simulator(model):
     """A 1P cyclic offset of 0.5 deg switched on at t = 20 s in steady wind: the yaw moment change over the
     next 2 s predicted by M matches the nonlinear simulator within 5 % of its peak."""
-    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=30, structure="hinge")
+    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=30, structure=model.structure)
 
     def run(amp):
         obs, info = env.reset(seed=0, options={"azimuth": 0.0})
@@ -68,7 +87,7 @@ def test_forced_response_predicts_the_simulator(model):
 def test_rollout_is_exact_and_leaves_the_episode_untouched(model):
     """Run ahead with given offsets: the yaw moments are those the episode then produces with the same
     offsets (white node noise included), and the env's state, controller and noise are unchanged."""
-    env = WindTurbineWakeEnv(scenario="thesis-acceptance", episode_duration=20, structure="hinge")
+    env = WindTurbineWakeEnv(scenario="thesis-acceptance", episode_duration=20, structure=model.structure)
     pol = PreviewOraclePolicy(env, horizon=1.0, replan=0.5, wind_speeds=(15.0,))
     obs, info = env.reset(seed=3)
     pol.reset()
@@ -89,7 +108,7 @@ def test_rollout_is_exact_and_leaves_the_episode_untouched(model):
 
 @pytest.mark.slow  # linearised model
 def test_policy_takes_the_yaw_away_within_the_limits(model):
-    env = WindTurbineWakeEnv(scenario="thesis-acceptance", episode_duration=12, structure="hinge")
+    env = WindTurbineWakeEnv(scenario="thesis-acceptance", episode_duration=12, structure=model.structure)
     pol = PreviewOraclePolicy(env, horizon=1.0, replan=0.25, wind_speeds=(15.0,))
 
     def run(policy):
@@ -119,17 +138,18 @@ def test_policy_takes_the_yaw_away_within_the_limits(model):
     ({"w_du": -1.0}, "w_du = -1.0 is outside the allowed range [0, 1000]"),
 ])
 def test_bad_options(kw, msg):
-    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=5, structure="hinge")
+    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=5)
     with pytest.raises(ValueError) as e:
         PreviewOraclePolicy(env, **kw)
     assert str(e.value) == msg
 
 
-def test_modal_env_is_refused():
-    """The oracle's model is the hinge structure's: on the default modal env it says so instead of
-    optimising against the wrong plant."""
-    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=5)
+def test_full_mode_env_is_refused():
+    """The oracle plans offsets on the FAST collective loop with the torque law: an env that takes absolute
+    pitch or a torque action is refused in one line."""
+    env = WindTurbineWakeEnv(scenario="steady-15", episode_duration=5, control_mode="full")
     with pytest.raises(ValueError) as e:
         PreviewOraclePolicy(env)
-    assert str(e.value) == ("preview-oracle: its model is the hinge structure's, the env's structure is 'modal'; "
-                            "build the env with structure='hinge'")
+    assert str(e.value) == ("preview-oracle: control_mode = 'full', torque_control = 'law'; it plans offsets on "
+                            "the collective loop and the torque law: build the env with control_mode='ipc', "
+                            "torque_control='law'")
