@@ -3,22 +3,26 @@
 reduction by under 1 point. CPU time per run is printed beside the wall time.
 
     python scripts/preview_horizon.py [--scenario turbulent-wake] [--seeds 0 1] [--duration 150]
-                                      [--horizons 0.5 1 2 4] [--replan 0.25]
+                                      [--horizons 0.5 1 2 4] [--replan 0.25] [--structure modal]
 """
 from __future__ import annotations
 
-import argparse
 import time
+
+from wind_turbine_env.evaluation.cmdline import OneLineParser, guarded
+from wind_turbine_env.layout import YAW_LOAD_CHANNEL
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = OneLineParser(prog="preview_horizon.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default="turbulent-wake")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--duration", type=float, default=150.0)
     ap.add_argument("--transient", type=float, default=50.0)
     ap.add_argument("--horizons", type=float, nargs="+", default=[0.5, 1.0, 2.0, 4.0])
     ap.add_argument("--replan", type=float, default=0.25)
+    ap.add_argument("--structure", default=None, choices=sorted(YAW_LOAD_CHANNEL),
+                    help="env.structure of every run (default: the env's, modal)")
     a = ap.parse_args(argv)
     import numpy as np
 
@@ -33,15 +37,16 @@ def main(argv=None) -> int:
         ms, cpu, wall = [], 0.0, 0.0
         for s in a.seeds:
             c0, w0 = time.process_time(), time.perf_counter()
-            # on the hinge structure, the preview oracle's model (it refuses the modal default)
-            r = run(RunSpec(policy, s, None, a.scenario, {}, a.duration, {"structure": "hinge"}, opts))
+            env = {} if a.structure is None else {"structure": a.structure}
+            r = run(RunSpec(policy, s, None, a.scenario, {}, a.duration, env, opts))
             cpu += time.process_time() - c0
             wall += time.perf_counter() - w0
             ms.append(compute_metrics(metrics_record(r.record), transient=a.transient))
         return aggregate(ms), cpu, wall
 
     base, c, w = evaluate("fast-pid", {})
-    print(f"{a.scenario}, seeds {a.seeds}, {a.duration:g} s (first {a.transient:g} s discarded)")
+    print(f"{a.scenario}, seeds {a.seeds}, {a.duration:g} s (first {a.transient:g} s discarded), structure "
+          f"{a.structure or 'default'}")
     print(f"fast-pid: yaw DEL {base['yaw_del'] / 1e3:.2f} kN m, cpu {c:.1f} s, wall {w:.1f} s", flush=True)
     prev = None
     for h in a.horizons:
@@ -57,4 +62,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(guarded("preview_horizon.py", main))

@@ -20,6 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
                  "ipc_tradeoff.py: error: --seeds 0 0: seed 0 given twice", marks=pytest.mark.slow),
     pytest.param("scripts/fault_report.py", ["--fault", "meteor"],
                  "fault_report.py: error: --fault ['meteor'] matches none of", marks=pytest.mark.slow),
+    pytest.param("scripts/preview_horizon.py", ["--structure", "beam"],
+                 "preview_horizon.py: error: argument --structure: invalid choice: 'beam'", marks=pytest.mark.slow),
     pytest.param("scripts/lidar_ipc_compare.py", ["--policies", "nope"],
                  "lidar_ipc_compare.py: error: unknown policy 'nope'; valid:", marks=pytest.mark.slow),
 ])
