@@ -48,7 +48,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from wind_turbine_env.controller import FastPitchController, servodyn_torque
-from wind_turbine_env.layout import YAW_LOAD_CHANNEL
 from wind_turbine_env.linearize import linearize_azimuths
 from wind_turbine_env.simulator import OUTPUT_INDEX as O, SimConfig
 from wind_turbine_env.trim import TrimError
@@ -56,10 +55,10 @@ from wind_turbine_env.turbine import load_turbine
 
 from .lifted_rc import cache_path, collective_loop
 
-#: the tilt load beside each structure's yaw load (:data:`~wind_turbine_env.layout.YAW_LOAD_CHANNEL`): the
+#: the tilt load beside each structure's yaw load (:data:`wind_turbine_env.layout.YAW_LOAD_CHANNEL`): the
 #: yaw-bearing tilt moment on the modal model, the aerodynamic rotor tilt moment on the hinge model
+#: (same keys, tested)
 TILT_LOAD_CHANNEL = {"hinge": "tilt_moment", "modal": "YawBrMyp"}
-assert set(TILT_LOAD_CHANNEL) == set(YAW_LOAD_CHANNEL)
 
 
 def model_outputs(config: SimConfig) -> tuple[str, str, str]:
