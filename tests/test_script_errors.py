@@ -28,6 +28,8 @@ ROOT = Path(__file__).resolve().parents[1]
                  "model_error_table.py: error: {file}: not a readable wtw-evaluate JSON file", marks=pytest.mark.slow),
     ("scripts/model_error_table.py", ["{file}", "--target", "2"],
      "model_error_table.py: error: --target = 2 is outside the allowed range (0, 1]"),
+    pytest.param("scripts/preview_horizon.py", ["--structure", "beam"],
+                 "preview_horizon.py: error: argument --structure: invalid choice: 'beam'", marks=pytest.mark.slow),
     pytest.param("scripts/lidar_ipc_compare.py", ["--policies", "nope"],
                  "lidar_ipc_compare.py: error: unknown policy 'nope'; valid:", marks=pytest.mark.slow),
 ])
