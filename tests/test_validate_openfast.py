@@ -206,6 +206,7 @@ XFAIL_HINGE = {
     ("V8", "RtAeroMzi mean"): f"{_TILT}",
     ("V9", "OoPDefl1 mean"): f"{_HINGE}",
     ("V9", "RtAeroMzi mean"): f"{_TILT}",
+    ("V11", "OoPDefl1 mean"): f"{_HINGE}",
     # S7 runs once the kernel flies wind files (measured on a temporary merge of branch wind at d1541fc)
     ("S7", "OoPDefl1 mean"): f"{_HINGE}",
     ("S7", "YawBrTDxp mean"): f"{_GRAV_TWR}",

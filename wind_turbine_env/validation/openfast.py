@@ -94,9 +94,9 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def write_trimmed_csv(src: str | Path, dst: str | Path, channels: Sequence[str], t_start: float,
-                      digits: int = 7) -> int:
+                      digits: int = 7, every: int = 1) -> int:
     """Copy ``channels`` of the OpenFAST CSV ``src`` from ``t_start`` [s] on to ``dst`` (same header form,
-    ``digits`` significant digits). Returns the number of rows written."""
+    ``digits`` significant digits), every ``every``-th row. Returns the number of rows written."""
     path = Path(src)
     with open(path) as f:
         header = f.readline().strip().split(",")
@@ -106,7 +106,7 @@ def write_trimmed_csv(src: str | Path, dst: str | Path, channels: Sequence[str],
         raise ValueError(f"{src}: channel(s) {missing} not in the file")
     cols = [names.index(c) for c in channels]
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    rows = data[data[:, names.index("Time")] >= t_start - 1e-9][:, cols]
+    rows = data[data[:, names.index("Time")] >= t_start - 1e-9][::every, cols]
     with open(dst, "w") as f:
         f.write(",".join(header[i].strip() for i in cols) + "\n")
         for r in rows:
@@ -344,6 +344,12 @@ CASES: dict[str, Case] = {c.name: c for c in (
           quantities=AERO + FLAP + YAW_MEAN + AERO_YAW, gravity=False, tower_potential=False),
     _open("V9", "as V2 (FlapDOF1 only) without the tower influence (TwrPotent 0)", 15.0, 14.4, dofs=("FlapDOF1",),
           quantities=AERO + DEFLECTIONS[:1] + FLAP + YAW_MEAN + AERO_YAW, gravity=False, tower_potential=False),
+    # V8 and V9 without the shaft tilt: the flexible blade's 1P flap moment without the in-plane wind
+    _open("V10", "as V8 (rigid, TwrPotent 0) without the shaft tilt (ShftTilt 0)", 15.0, 14.4, dofs=(),
+          quantities=AERO + FLAP, gravity=False, tower_potential=False, shaft_tilt_deg=0.0),
+    _open("V11", "as V9 (FlapDOF1 only, TwrPotent 0) without the shaft tilt (ShftTilt 0)", 15.0, 14.4,
+          dofs=("FlapDOF1",), quantities=AERO + DEFLECTIONS[:1] + FLAP, gravity=False, tower_potential=False,
+          shaft_tilt_deg=0.0),
 )}
 
 
