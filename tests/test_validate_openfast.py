@@ -411,6 +411,38 @@ def test_flexible_blade_loses_1p_flap_moment_as_in_openfast():
     assert ours == pytest.approx(of, abs=0.02)
 
 
+def _ad_spans() -> np.ndarray:
+    """BlSpn [m] of the AeroDyn blade file the decks use (17 nodes from the root)."""
+    lines = (DATA / "WP_Baseline" / "WP_Baseline_AeroDyn_blade.dat").read_text().splitlines()
+    n = int(next(ln.split()[0] for ln in lines if "NumBlNds" in ln))
+    i = next(k for k, ln in enumerate(lines) if ln.split()[:1] == ["BlSpn"]) + 2
+    return np.array([float(ln.split()[0]) for ln in lines[i:i + n]])
+
+
+def _node_1p(case: str, channel: str) -> complex:
+    d = V.read_csv(DATA / case / f"{case}_nodes.csv.gz")
+    return V.harmonic(d[channel], np.radians(d["Azimuth"]), 1)
+
+
+def test_openfast_node_outputs_put_the_flexible_1p_loss_in_the_aerodynamics():
+    """The kept AeroDyn node outputs (notes/flexible-blade-1p.md): blade 1's aerodynamic flap moment, AeroDyn's
+    normal force Fx integrated over the 17 nodes, gives RootMyc1's 1P in the rigid V8 (0.2 %) and, with
+    FlapDOF1 (V9), within 1 % of it again: inertia and centrifugal relief cancel at 1P, so OpenFAST's 8 %
+    loss is aerodynamic. At the outer nodes the mean curvature (local cone) angle is 2-3 deg."""
+    spn = _ad_spans()
+    assert spn.size == 17 and spn[0] == 0.0
+    for case, rel in (("V8", 0.002), ("V9", 0.01)):
+        d = V.read_csv(DATA / case / f"{case}_nodes.csv.gz")
+        psi = np.radians(d["Azimuth"])
+        fx = np.stack([d[f"AB1N{j:03d}Fx"] for j in range(1, 18)], axis=1)
+        aero = abs(V.harmonic(np.trapezoid(fx * spn, spn, axis=1) / 1e3, psi, 1))
+        assert aero == pytest.approx(abs(V.harmonic(d["RootMyc1"], psi, 1)), rel=rel), case
+    loss = abs(_node_1p("V9", "AB1N016Fx")) / abs(_node_1p("V8", "AB1N016Fx")) - 1.0
+    assert loss == pytest.approx(-0.085, abs=0.005)
+    curve = V.read_csv(DATA / "V9" / "V9_nodes.csv.gz")["AB1N016Curve"].mean()
+    assert 2.0 < curve < 3.0
+
+
 # ------------------------------------------------------------------------- R1: the r-test wind file
 def test_r1_wind_file_is_read_as_inflowwind_reads_it():
     """The kept r-test field (Bladed .wnd + .sum) gives InflowWind's grid and time range (OpenFAST's
