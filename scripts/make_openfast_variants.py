@@ -52,7 +52,8 @@ VARIANTS = {  # case: (calibration case it starts from, title, DOFs on, Gravity[
     "V10": ("S3", f"{_S3}, rigid: every DOF off, no tower influence (TwrPotent 0), no shaft tilt (ShftTilt 0)", (),
             "0.0", {"WP_AeroDyn_TwrPotent.dat": {"TwrPotent": "0"}, "WP_ElastoDyn.dat": {"ShftTilt": "0"}}),
     "V11": ("S3", f"{_S3}, FlapDOF1 only, no tower influence (TwrPotent 0), no shaft tilt (ShftTilt 0)",
-            ("FlapDOF1",), "0.0", {"WP_AeroDyn_TwrPotent.dat": {"TwrPotent": "0"}, "WP_ElastoDyn.dat": {"ShftTilt": "0"}}),
+            ("FlapDOF1",), "0.0",
+            {"WP_AeroDyn_TwrPotent.dat": {"TwrPotent": "0"}, "WP_ElastoDyn.dat": {"ShftTilt": "0"}}),
     "R1": ("S7", "closed loop (FAST PitchCntrl_ACH + simple VS as S7), all DOFs, r-test TurbSim field 84m_12mps "
            "(Bladed .wnd, IEC Kaimal class A NTM 12 m/s, 7 x 7 over 84 m, usable [-3.5, 43.45] s), TMax 40",
            FLAGS, "9.80665", {"WP_InflowWind.dat": {"WindType": "4", "FilenameRoot": '"84m_12mps"'},
@@ -88,7 +89,8 @@ def make(case: str, source: Path, openfast: Path, out: Path, wind: Path | None =
             shutil.copy(wind / f, work / f)
         fst = (source / src / f"WP_{src}.fst").read_text().splitlines(keepends=True)
         loop = "closed loop" if CASES[case].closed_loop else "open loop"
-        fst[1] = (f"WindPACT 1.5 MW validation variant {case} (from calibration {src}, ShftTilt {ed['ShftTilt']}): {loop}, "
+        fst[1] = (f"WindPACT 1.5 MW validation variant {case} (from calibration {src}, ShftTilt {ed['ShftTilt']}): "
+                  f"{loop}, "
                   f"Gravity={gravity}, {title}\n")
         fst_edits = {"Gravity": gravity} | extra.get("fst", {})
         fst_changes = [{"file": f"WP_{case}.fst", "param": k, "old": _value("".join(fst), k), "new": v}
