@@ -221,33 +221,19 @@ for _case in V.CASES.values():  # channels the hinge model does not have at all
         if _q.channel in ("YawBrMzp", "YawBrMyp", "TwrBsMyt"):
             XFAIL_HINGE[(_case.name, _q.label)] = f"{_NA.format(_q.channel)}"
 
-# Measured with SimConfig(structure="modal") on temporary merges of branch modal at 797b144 and 9d50cc5.
+# Measured with SimConfig(structure="modal") on temporary merges of branch modal at 797b144 and 9d50cc5, remeasured
+# on branch flex1p with the element normal tilted by the blade slope (AeroDyn's frame).
 _OPEN = "not isolated"
 _NOISE = "OpenFAST's 1P of the yaw-bearing moment is at its noise level (< 1 kN m, no rotor imbalance)"
-_FLEX_1P = ("the flexible blade's 1P: without the tower, the rigid rotor (V8) is within 0.3 kN m and FlapDOF1 "
-            "alone (V9) is +14 kN m; OpenFAST's flexible blade loses 8.8 % of the rigid 1P flap moment, ours 2.2 % "
-            "(RootMyc1 1P), and the rotor tilt moment is 3/2 of the in-phase 1P")
-_R1 = "not isolated: the pitch is on its 2.6 deg stop at times (12 m/s, near rated);"
+_YAWBRMYP = ("not isolated: the tower-top tilt moment mean, {} kN m against the 10 kN m target, after the element "
+             "normal follows the blade's slope as AeroDyn's (tests/data/openfast/notes/flexible-blade-1p.md)")
 XFAIL_MODAL = {
-    ("S1", "RootMyc1 1P"): "not isolated: with the skewed-wake correction and the BEM root fix the 1P at 11 m/s is still high",
-    ("S1", "YawBrMyp mean"): _FLEX_1P,
-    ("S2", "YawBrMyp mean"): _FLEX_1P,
-    ("S3", "YawBrMyp mean"): _FLEX_1P,
-    ("S4", "YawBrMyp mean"): _FLEX_1P,
-    ("S5", "YawBrMyp mean"): _FLEX_1P,
-    ("S6", "YawBrMzp mean"): f"{_OPEN}",
-    ("S6", "YawBrMyp mean"): _FLEX_1P,
-    ("S6", "RtAeroMzi mean"): f"{_OPEN}",
+    ("S1", "YawBrMyp mean"): _YAWBRMYP.format("+11.2"),
+    ("S3", "YawBrMyp mean"): _YAWBRMYP.format("+10.3") + "; S3 has no shaft tilt",
+    ("S6", "YawBrMzp mean"): f"{_OPEN}: +10.5 kN m against the 10 kN m target (RtAeroMzi +5.2)",
     ("S6", "YawBrMzp 1P"): f"{_NOISE}",
-    ("V4", "YawBrMyp mean"): _FLEX_1P,
-    ("V5", "RootMyc1 1P"): "not isolated: V4 (gravity off) meets the target, V5 (gravity on) does not",
-    ("V5", "YawBrMyp mean"): _FLEX_1P,
-    ("V9", "YawBrMyp mean"): _FLEX_1P,
-    ("S7", "YawBrMyp mean"): f"{_FLEX_1P} (turbulent S7: 15.3 kN m off against the 10 kN m target)",
     # R1, the r-test 12 m/s field (7 x 7 points 14 m apart, window [15, 40] s)
-    ("R1", "RootMyc1 1P"): f"{_R1} 1P flap moment high near fine pitch, as in S1: +16.5 % (113.6 against 97.5 kN m)",
-    ("R1", "YawBrMzp mean"): f"{_OPEN}: +12.0 kN m against the 10 kN m target (RtAeroMzi itself +9.5)",
-    ("R1", "YawBrMyp mean"): f"{_FLEX_1P}: +15.4 kN m against the 10 kN m target",
+    ("R1", "RootMyc1 DEL m=10"): "not isolated: +10.2 % against the 10 % target (the 1P is within 10 %, +9.7 %)",
 }
 XFAIL = {None: XFAIL_HINGE, "hinge": XFAIL_HINGE, "modal": XFAIL_MODAL}
 
@@ -399,16 +385,32 @@ def test_gravity_on_the_yaw_bearing_tilt_moment_as_in_openfast():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open: ours loses 2.2 % of the rigid 1P, OpenFAST 8.8 % (see _FLEX_1P)")
 def test_flexible_blade_loses_1p_flap_moment_as_in_openfast():
     """Without the tower (V8 rigid, V9 FlapDOF1), the flexible blade's relative change of the 1P flap moment
-    in shear and tilt must match OpenFAST's within 2 points; the rigid rotor matches it within 0.2 %."""
+    in shear and tilt must match OpenFAST's within 2 points (ours -8.0 %, OpenFAST -8.8 %; -2.2 % before the
+    element normal followed the blade's slope); the rigid rotor matches it within 0.2 %."""
     v8, v9 = _rows("V8", "modal"), _rows("V9", "modal")
     assert v8["RootMyc1 1P"].error == pytest.approx(0.0, abs=0.003)
     of = v9["RootMyc1 1P"].openfast / v8["RootMyc1 1P"].openfast - 1.0
     ours = v9["RootMyc1 1P"].ours / v8["RootMyc1 1P"].ours - 1.0
     assert of == pytest.approx(-0.088, abs=0.003)
     assert ours == pytest.approx(of, abs=0.02)
+
+
+@pytest.mark.slow
+def test_shaft_tilt_part_of_the_flexible_1p_loss_as_in_openfast():
+    """The part of the flexible blade's 1P loss that the 5 deg shaft tilt adds (V9/V8 against V10/V11, the same
+    without tilt): the tilt's in-plane wind is radial along the blade and enters the normal inflow through the
+    bent blade's slope, as in AeroDyn's element frame. OpenFAST -4.3 points, ours -4.4 (+0.4 with the
+    undeflected normal)."""
+    r = {c: _rows(c, "modal")["RootMyc1 1P"] for c in ("V8", "V9", "V10", "V11")}
+
+    def part(side):
+        a = {c: getattr(row, side) for c, row in r.items()}
+        return a["V9"] / a["V8"] - a["V11"] / a["V10"]
+
+    assert part("openfast") == pytest.approx(-0.043, abs=0.002)
+    assert part("ours") == pytest.approx(part("openfast"), abs=0.01)
 
 
 def _ad_spans() -> np.ndarray:

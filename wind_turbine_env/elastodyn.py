@@ -94,6 +94,7 @@ class ElastoDynParams:
     phi: np.ndarray              # (3, 2, n_b) twisted mode shapes [-]
     dphi: np.ndarray             # (3, 2, n_b) twisted slopes [1/m]
     phi_tip: np.ndarray          # (3, 2)
+    dphi_tip: np.ndarray         # (3, 2) twisted slopes at the tip [1/m]
     axred_tip: np.ndarray        # (3, 3) axial reduction of the tip [1/m]: TipDzc = -q^T A q
     blade_mass: float            # [kg]
     blade_first_moment: float    # [kg m] about the root
@@ -217,7 +218,7 @@ def load_elastodyn(name: str = "windpact-1.5mw", *, gravity: float | None = None
     twist = np.deg2rad(np.interp(fr, bl["BlFract"], bl["StrcTwst_deg"]))
     me = mden * dr
     shapes = (bc["BldFl1Sh"], bc["BldFl2Sh"], bc["BldEdgSh"])
-    phi, dphi, tip_disp, _, ax_tip = _twisted(fr, flex, dr, twist, shapes)
+    phi, dphi, tip_disp, tip_slope, ax_tip = _twisted(fr, flex, dr, twist, shapes)
     tip_mass = t["TipMass"]
     mb = np.einsum("n,icn,lcn->il", me, phi, phi) + tip_mass * np.einsum("ic,lc->il", tip_disp, tip_disp)
     d2 = [shp(fr, flex, c, 2) for c in shapes]
@@ -290,8 +291,9 @@ def load_elastodyn(name: str = "windpact-1.5mw", *, gravity: float | None = None
     return ElastoDynParams(
         hub_radius=t["HubRad"], tip_radius=t["TipRad"], blade_flex_length=flex, blade_r=r_abs, blade_dr=dr,
         blade_mass_density=mden, blade_elem_mass=me, blade_twist=twist, flap_stiffness=eif, edge_stiffness=eie,
-        phi=phi, dphi=dphi, phi_tip=tip_disp, axred_tip=ax_tip, blade_mass=blade_mass, blade_first_moment=first,
-        blade_second_moment=second, mb=mb, kb=kb, cb=cb, kb_cent=kb_cent, freq_flap=freq_flap, freq_edge=freq_edge,
+        phi=phi, dphi=dphi, phi_tip=tip_disp, dphi_tip=tip_slope, axred_tip=ax_tip, blade_mass=blade_mass,
+        blade_first_moment=first, blade_second_moment=second, mb=mb, kb=kb, cb=cb, kb_cent=kb_cent,
+        freq_flap=freq_flap, freq_edge=freq_edge,
         tower_height=tflex, tower_h=hn, tower_dh=dh, tower_elem_mass=tme, tower_mass=float(np.sum(tme)),
         tower_top_mass=top_mass, phi_fa=fa[0], phi_ss=ss[0], top_fa=fa[1], top_ss=ss[1], mt_fa=fa[2],
         mt_ss=ss[2], kt_fa=fa[3], kt_ss=ss[3], kt_fa_grav=fa[4], kt_ss_grav=ss[4], ct_fa=fa[5], ct_ss=ss[5],
@@ -457,14 +459,17 @@ WORK_SIZE = 129
 
 
 def aero_shapes(p: ElastoDynParams, r_aero: np.ndarray) -> np.ndarray:
-    """(3, 2, n) twisted mode shapes at the aerodynamic nodes (radii from the rotor axis), linear between
-    the structural nodes, zero at the root and the tip value at the tip."""
+    """(3, 4, n) twisted mode shapes (``[:, 0:2]``) and their slopes (``[:, 2:4]``, 1/m) at the aerodynamic
+    nodes (radii from the rotor axis), linear between the structural nodes, zero at the root and the tip
+    values at the tip. The slopes tilt each element's normal as AeroDyn's does (:mod:`modal_kernel`)."""
     x = np.concatenate([[p.hub_radius], p.blade_r, [p.tip_radius]])
-    out = np.empty((3, 2, r_aero.size))
+    out = np.empty((3, 4, r_aero.size))
     for L in range(3):
         for c in range(2):
             y = np.concatenate([[0.0], p.phi[L, c], [p.phi_tip[L, c]]])
             out[L, c] = np.interp(r_aero, x, y)
+            y = np.concatenate([[0.0], p.dphi[L, c], [p.dphi_tip[L, c]]])
+            out[L, 2 + c] = np.interp(r_aero, x, y)
     return out
 
 

@@ -4,8 +4,9 @@ Same wind, aerodynamics, actuators and outputs as :mod:`wind_turbine_env.kernel`
 ElastoDyn-type structure of :mod:`wind_turbine_env.elastodyn` in place of the hinge model:
 
 1. every blade node's position and velocity from the modal coordinates (twisted blade modes, tower-top
-   translation and rotation, rotor azimuth): the free wind is evaluated at the deflected node, and the
-   node's structural velocity in all three directions enters the relative wind;
+   translation and rotation, rotor azimuth): the free wind is evaluated at the deflected node, the
+   node's structural velocity in all three directions enters the relative wind, and the element's normal is
+   tilted by the blade's out-of-plane slope there, as in AeroDyn;
 2. BEM node loads (normal and tangential) with the Pitt/Peters skewed-wake correction (skew angle from
    the disk-averaged relative inflow, structural motion included), projected on the modes by
    :func:`elastodyn.accelerations`;
@@ -98,9 +99,11 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
             u2 = 0.0
             w1 = 0.0
             w2 = 0.0
+            s1 = 0.0  # out-of-plane slope of the deflected blade
             for L in range(3):
                 a_ = phia[L, 0, i] * cb + phia[L, 1, i] * sb
                 b_ = -phia[L, 0, i] * sb + phia[L, 1, i] * cb
+                s1 += q[3 * k + L] * (phia[L, 2, i] * cb + phia[L, 3, i] * sb)
                 u1 += q[3 * k + L] * a_
                 u2 += q[3 * k + L] * b_
                 w1 += v[3 * k + L] * a_
@@ -141,9 +144,14 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
             vx = rx * cg - rz * sg  # along the shaft n = (cg, 0, -sg)
             vy = -(rx * etx + ry * ety + rz * etz)  # against the blade motion
             vwind[k, i] = vf
-            fn[k, i] = vx
+            # normal to the element tilted by the out-of-plane slope s1 (the deflected blade's local cone):
+            # AeroDyn's BEM_Mod 1 frame keeps that angle of the structural orientation (AeroDyn.f90
+            # Calculate_MeshOrientation_NoSweepPitchTwist: cant theta(2) kept, toe and twist removed), so
+            # the in-plane wind of the shaft tilt, radial along e_r, enters Vx: x_hat = cos s1 n - sin s1 e_r
+            fn[k, i] = math.cos(s1) * vx - math.sin(s1) * (rx * erx + ry * ery + rz * erz)
             ft[k, i] = vy
-            # disk average in the rotor frame: normal (shaft), in-plane up (c2), lateral (y)
+            # disk average in the rotor frame (AeroDyn's DiskAvgValues: the undeflected disk normal): normal
+            # (shaft), in-plane up (c2), lateral (y)
             vn += vx
             vu += rx * sg + rz * cg
             vl += ry
