@@ -1,11 +1,20 @@
-"""The env's results are frozen: short fixed-seed episodes reproduce, bit for bit, the observations, rewards,
-flags and every ``info`` value (with its Python type) recorded from main at e17cbc5, before the env's
-Python path was made cheaper (issue 10 item 5). Cases: the default scenario (ideal sensors, random IPC
-actions); turbulent wake with realistic sensors, a lidar in the observation, sensor and pitch faults and a
-grid loss (supervisor shutdown); a vector env with autoresets and an overspeed termination.
+"""The env's results are frozen: short fixed-seed episodes reproduce the observations, rewards, flags and
+every ``info`` value (with its Python type) recorded in ``tests/data/env_reference.npz``. Cases: the default
+scenario (ideal sensors, random IPC actions); turbulent wake with realistic sensors, a lidar in the
+observation, sensor and pitch faults and a grid loss (supervisor shutdown); a vector env with autoresets
+and an overspeed termination.
 
-Regenerate ``tests/data/env_reference.npz`` only for a deliberate change of results:
-``PYTHONPATH=. python tests/test_env_reference.py`` (and say why in the commit).
+Strings, integers, flags and types must be equal; floating-point values equal to 1e-11 of each array's
+largest magnitude, not bit for bit: the machine code numba compiles in a process and the code it loads
+from its cache differ in the last bits (measured 2026-12-18: 69 of 7600 observed values of a 400-step
+episode, at most 9.4e-14 relative), so a cold-cache run differs from a warm one; within either the
+episodes are bit-identical (the env's Python path was made cheaper against the reference of e17cbc5 with
+bit-identical results, issue 10 item 5).
+
+History: recorded at e17cbc5; regenerated at the blade-slope inflow fix (modal kernel: the element normal
+tilted by the blade's out-of-plane slope, as AeroDyn), a deliberate change of results.
+Regenerate only for a deliberate change of results: ``PYTHONPATH=. python tests/test_env_reference.py``
+(and say why in the commit).
 """
 from __future__ import annotations
 
@@ -19,6 +28,7 @@ import wind_turbine_env  # noqa: F401  (registers the env)
 from wind_turbine_env.env import WindTurbineWakeEnv
 
 DATA = Path(__file__).parent / "data" / "env_reference.npz"
+RTOL = 1e-11  # of each float array's largest magnitude (see the module docstring)
 
 FAULTY = dict(scenario="turbulent-wake", episode_duration=6.0, lidar="lidar-4beam", lidar_observations=True,
               scenario_overrides={"sensors": "realistic", "faults": [
@@ -115,11 +125,19 @@ def reference():
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
     if a.dtype.kind in "US":
         return a.shape == b.shape and bool(np.all(a == b))
-    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    if a.dtype.kind not in "fc":
+        return bool(np.all(a == b))
+    fa, fb = np.isfinite(a), np.isfinite(b)
+    if not np.array_equal(fa, fb) or not np.array_equal(a[~fa], b[~fb], equal_nan=True):
+        return False
+    scale = float(np.max(np.abs(b[fb]), initial=0.0))
+    return bool(np.all(np.abs(a[fa] - b[fb]) <= RTOL * scale))
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_episode_is_bit_identical_to_the_reference(case, reference):
+def test_episode_reproduces_the_reference(case, reference):
     got = {f"{case}:{k}": v for k, v in CASES[case]().items()}
     ref = {k: v for k, v in reference.items() if k.startswith(case + ":")}
     assert sorted(got) == sorted(ref)
