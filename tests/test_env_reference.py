@@ -123,9 +123,17 @@ def reference():
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
-    if a.dtype.kind in "US":
-        return a.shape == b.shape and bool(np.all(a == b))
-    if a.shape != b.shape or a.dtype != b.dtype:
+    if a.dtype.kind in "US":  # strings, or numbers recorded as text (a key missing in a row is "")
+        if a.shape != b.shape:
+            return False
+        try:
+            blank = b == ""
+            if not np.array_equal(a == "", blank):
+                return False
+            a, b = a[~blank].astype(float), b[~blank].astype(float)
+        except ValueError:
+            return bool(np.all(a == b))
+    elif a.shape != b.shape or a.dtype != b.dtype:
         return False
     if a.dtype.kind not in "fc":
         return bool(np.all(a == b))
