@@ -310,7 +310,7 @@ def default_config(algo: str, *, scenario: str = "thesis-acceptance", seed: int 
     EPISODE_DURATION.check("eval_seconds", eval_seconds)
     for name, sc in (("scenario", scenario), ("eval_scenario", eval_scenario)):
         try:
-            get_scenario(sc, scenario_overrides if name == "scenario" else None)
+            get_scenario(sc, scenario_overrides)  # the evaluations see the training overrides too
         except ValueError as e:
             raise ParameterError(f"{name}: {e}") from None
     hp = load_hyperparams(algo)
@@ -366,6 +366,7 @@ def evaluate(config: Mapping[str, Any], act=None, *, seconds: float | None = Non
     seconds = float(seconds or config["eval_seconds"])
     seeds = list(seeds or config["eval_seeds"])
     env = WindTurbineWakeVectorEnv(len(seeds), max_episode_steps=None, scenario=config["eval_scenario"],
+                                   scenario_overrides=config.get("scenario_overrides") or None,
                                    episode_duration=seconds, **env_kwargs_of(config))
     iface = AgentInterface.from_config(len(seeds), env.control_dt, config["interface"], env.core.n_action)
     n = int(round(seconds / env.control_dt))

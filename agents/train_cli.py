@@ -31,7 +31,7 @@ from wind_turbine_env.env_config import RewardWeights
 from wind_turbine_env.evaluation.cmdline import (Interrupted, OneLineParser, UsageError, check_input_file,
                                                  check_output_path, fail, signals_raise)
 from wind_turbine_env.params import EPISODE_DURATION, MAX_IPC_DEG
-from wind_turbine_env.scenarios import SCENARIOS
+from wind_turbine_env.scenarios import SCENARIOS, parse_override
 from wind_turbine_env.simulator import STRUCTURES
 
 PROG = "train.py"
@@ -71,6 +71,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--algo", choices=["ppo", "sac"], required=True, help="the SB3 algorithm")
     ap.add_argument("--scenario", default="thesis-acceptance",
                     help=f"training scenario: {', '.join(SCENARIOS)} or a .toml file")
+    ap.add_argument("--set", action="append", default=[], dest="overrides", metavar="KEY=VALUE",
+                    help="override a scenario key of the training scenario, as wtw-evaluate's --set "
+                         "(sensors=realistic, model_error.stiffness=0.1); the evaluations during training "
+                         "see the same overrides")
     ap.add_argument("--timesteps", type=int, default=1_000_000, help="total environment steps (all sub-envs)")
     ap.add_argument("--seed", type=int, default=0, help="run seed (training winds: env seeds 100 + 1000 seed + i)")
     ap.add_argument("--n-envs", type=int, default=16, help="turbines stepped together in one batched env")
@@ -118,9 +122,19 @@ def _config(a: argparse.Namespace):
         check_input_file(a.hyperparams_file, "--hyperparams-file")
         hp.update(hyperparams_from_file(a.hyperparams_file, a.algo))
     hp.update(a.hyperparams or {})
+    overrides = {}
+    for item in a.overrides:
+        try:
+            k, v = parse_override(item)
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+        if k.startswith("env."):
+            raise UsageError(f"--set {item}: env arguments are train.py's own options (--structure, "
+                             "--max-ipc-deg, --reward-weights), not --set keys")
+        overrides[k] = v
     return default_config(
-        a.algo, scenario=a.scenario, seed=a.seed, n_envs=a.n_envs, timesteps=a.timesteps,
-        episode_duration=a.episode_duration, reward_weights=a.reward_weights, max_ipc_deg=a.max_ipc_deg,
+        a.algo, scenario=a.scenario, scenario_overrides=overrides, seed=a.seed, n_envs=a.n_envs,
+        timesteps=a.timesteps, episode_duration=a.episode_duration, reward_weights=a.reward_weights, max_ipc_deg=a.max_ipc_deg,
         interface={"action_frame": a.action_frame, "integral_features": not a.no_integral_features},
         hyperparams=hp, checkpoint_every=a.checkpoint_every, eval_every=a.eval_every,
         eval_seconds=a.eval_seconds, eval_scenario=a.eval_scenario, structure=a.structure)

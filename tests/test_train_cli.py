@@ -46,6 +46,9 @@ TINY = '{"n_steps": 32, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"net_
     (["--hyperparams-file", "missing.yml"], r"--hyperparams-file 'missing.yml' does not exist"),
     (["--algo", "a2c"], r"argument --algo: invalid choice: 'a2c'"),
     (["--structure", "beam"], r"argument --structure: invalid choice: 'beam' \(choose from '?hinge'?, '?modal'?\)"),
+    (["--set", "sensors=bogus"], r"scenario: sensors = 'bogus' is not valid; valid: \['ideal', 'realistic'\]"),
+    (["--set", "nokey"], r"override 'nokey' must have the form KEY=VALUE"),
+    (["--set", "env.structure=hinge"], r"--set env.structure=hinge: env arguments are train.py's own options"),
 ])
 def test_mistakes_exit_2_in_one_line_and_write_nothing(args, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -155,3 +158,16 @@ def test_structure_reaches_the_run_config():
     assert sb3.default_config("ppo")["env_kwargs"]["structure"] == "modal"
     with pytest.raises(ValueError, match=r"unknown structure 'beam'; valid: \['hinge', 'modal'\]"):
         sb3.default_config("ppo", structure="beam")
+
+
+def test_set_overrides_reach_training_and_evaluation_envs():
+    """``train.py --set sensors=realistic`` trains on measured signals and evaluates (model selection) on the
+    same: the overrides are in the run config, and the evaluation env reads them."""
+    from agents.train_cli import _config, parser
+
+    a = parser().parse_args(["--algo", "ppo", "--out", "x", "--set", "sensors=realistic"])
+    cfg = _config(a)
+    assert cfg["scenario_overrides"] == {"sensors": "realistic"}
+    ideal = sb3.evaluate({**cfg, "scenario_overrides": {}}, seconds=2.0, seeds=[1000])
+    real = sb3.evaluate(cfg, seconds=2.0, seeds=[1000])
+    assert real["power_std"] != ideal["power_std"]  # the collective loop reads the measured speed
