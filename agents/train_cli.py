@@ -31,7 +31,7 @@ from wind_turbine_env.env_config import RewardWeights
 from wind_turbine_env.evaluation.cmdline import (Interrupted, OneLineParser, UsageError, check_input_file,
                                                  check_output_path, fail, signals_raise)
 from wind_turbine_env.params import EPISODE_DURATION, MAX_IPC_DEG
-from wind_turbine_env.scenarios import SCENARIOS, parse_override
+from wind_turbine_env.scenarios import SCENARIOS, parse_overrides
 from wind_turbine_env.simulator import STRUCTURES
 
 PROG = "train.py"
@@ -122,16 +122,13 @@ def _config(a: argparse.Namespace):
         check_input_file(a.hyperparams_file, "--hyperparams-file")
         hp.update(hyperparams_from_file(a.hyperparams_file, a.algo))
     hp.update(a.hyperparams or {})
-    overrides = {}
-    for item in a.overrides:
-        try:
-            k, v = parse_override(item)
-        except ValueError as e:
-            raise UsageError(str(e)) from None
-        if k.startswith("env."):
-            raise UsageError(f"--set {item}: env arguments are train.py's own options (--structure, "
-                             "--max-ipc-deg, --reward-weights), not --set keys")
-        overrides[k] = v
+    try:
+        overrides, env_kw = parse_overrides(a.overrides)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    if env_kw:
+        raise UsageError(f"--set env.{next(iter(env_kw))}: env arguments are train.py's own options "
+                         "(--structure, --max-ipc-deg, --reward-weights), not --set keys")
     return default_config(
         a.algo, scenario=a.scenario, scenario_overrides=overrides, seed=a.seed, n_envs=a.n_envs,
         timesteps=a.timesteps, episode_duration=a.episode_duration, reward_weights=a.reward_weights, max_ipc_deg=a.max_ipc_deg,

@@ -48,7 +48,7 @@ TINY = '{"n_steps": 32, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"net_
     (["--structure", "beam"], r"argument --structure: invalid choice: 'beam' \(choose from '?hinge'?, '?modal'?\)"),
     (["--set", "sensors=bogus"], r"scenario: sensors = 'bogus' is not valid; valid: \['ideal', 'realistic'\]"),
     (["--set", "nokey"], r"override 'nokey' must have the form KEY=VALUE"),
-    (["--set", "env.structure=hinge"], r"--set env.structure=hinge: env arguments are train.py's own options"),
+    (["--set", "env.structure=hinge"], r"--set env.structure: env arguments are train.py's own options"),
 ])
 def test_mistakes_exit_2_in_one_line_and_write_nothing(args, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -181,6 +181,19 @@ def parse_override(item: str) -> tuple[str, Any]:
     return k.strip(), parse_value(v)
 
 
+def parse_overrides(items) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``--set KEY=VALUE`` items of a command line: (scenario overrides, env arguments by name), the latter
+    from the ``env.NAME=VALUE`` items."""
+    scenario, env = {}, {}
+    for item in items:
+        k, v = parse_override(item)
+        if k.startswith("env."):
+            env[k[4:]] = v
+        else:
+            scenario[k] = v
+    return scenario, env
+
+
 def _apply(d: dict, key: str, value: Any) -> None:
     parts = key.split(".")
     if parts[0] not in _TOP_KEYS:

@@ -32,7 +32,7 @@ from ..env_config import CLI_ARGUMENTS, EnvConfig, argument_line
 from ..params import EPISODE_DURATION, ParameterError
 from ..policies import (available_policies, check_policy, describe_policy, env_kwargs_for, make_policy,
                         policy_factory)
-from ..scenarios import SCENARIOS, get_scenario, parse_override
+from ..scenarios import SCENARIOS, get_scenario, parse_overrides
 from .cmdline import (EXIT_OUTPUT, EXIT_USAGE, Interrupted, OneLineParser, OutputError, Outputs, UsageError,
                       check_output_path, check_seeds, check_signals, end_pool, fail, signals_blocked,
                       signals_raise, worker_init)
@@ -118,20 +118,13 @@ def validate(a: argparse.Namespace) -> tuple[list[RunSpec], Any, dict]:
             env_kwargs_for(p)
         except (ValueError, OSError, ImportError) as e:
             raise UsageError(f"--policy {p}: {e}") from None
-    overrides: dict[str, Any] = {}
-    env_kw: dict[str, Any] = {}
-    for item in a.overrides:
-        try:
-            k, v = parse_override(item)
-        except ValueError as e:
-            raise UsageError(str(e)) from None
-        if k.startswith("env."):
-            name = k[4:]
-            if name not in ENV_KEYS:
-                raise UsageError(f"unknown env key {k!r} in --set; valid: {['env.' + n for n in ENV_KEYS]}")
-            env_kw[name] = v
-        else:
-            overrides[k] = v
+    try:
+        overrides, env_kw = parse_overrides(a.overrides)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    for name in env_kw:
+        if name not in ENV_KEYS:
+            raise UsageError(f"unknown env key {'env.' + name!r} in --set; valid: {['env.' + n for n in ENV_KEYS]}")
     try:
         sc = get_scenario(a.scenario, overrides)
     except (ValueError, TypeError) as e:
