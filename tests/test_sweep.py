@@ -21,6 +21,12 @@ from wind_turbine_env.evaluation.lifetime import LifetimeSpec
 SHORT = 'policies = ["fast-pid", "fast-pid-full"]\nwind_speeds = [8.0, 16.0]\nseeds = [0]\nduration = 6.0\n' \
         'transient = 1.0\n'
 
+#: relative agreement of the same run in two processes: numba's freshly compiled code and the code it loads
+#: from its cache differ in the last bits (up to 9.4e-14 per value over 400 steps, measured with an empty
+#: NUMBA_CACHE_DIR), and a DEL over a whole run carries that further (1.5e-12 seen); runs that load the
+#: cache agree bit for bit
+CROSS_PROCESS_RTOL = 1e-9
+
 
 def _spec(tmp_path, text=SHORT, name="s.toml"):
     p = tmp_path / name
@@ -259,12 +265,14 @@ def test_sigterm_ends_workers_keeps_finished_runs_and_resumes(tmp_path):
     assert r.returncode == 0, r.stderr
     rows = _rows(out)
     assert len(rows) == 6 and {x["status"] for x in rows} == {"ok"}
-    # the same metrics as one uninterrupted in-process sweep
+    # the same metrics as one uninterrupted in-process sweep, to CROSS_PROCESS_RTOL: this process may run
+    # the kernels it compiled, the workers the code they loaded from numba's cache, and the two differ in
+    # the last bits (a cold-cache CI run of 2026-12-18: yaw_del 253363.86160890458 against ...8532, 1.5e-12)
     ref = tmp_path / "ref"
     assert sw.main([spec, "--out", str(ref), "--quiet", "--jobs", "1", "--no-plots"]) == 0
     a = {x["run_id"]: x for x in rows}
     for x in _rows(ref):
-        assert float(a[x["run_id"]]["yaw_del"]) == float(x["yaw_del"])
+        assert float(a[x["run_id"]]["yaw_del"]) == pytest.approx(float(x["yaw_del"]), rel=CROSS_PROCESS_RTOL, abs=0)
 
 
 def test_lifetime_probabilities():

@@ -27,12 +27,13 @@ SPEC = 'policies = ["fast-pid"]\nwind_speeds = [8.0, 12.0, 16.0]\nseeds = [0, 1]
 
 
 def _assert_same_metrics(got: dict, ref: dict, metrics) -> None:
-    """The same run on another backend gives the same metrics to 1e-12 relative, not bit for bit. Cause
+    """The same run on another backend gives the same metrics to 1e-9 relative, not bit for bit. Cause
     (measured 2026-12-18, `NUMBA_CACHE_DIR` set to an empty folder, 400 steps of thesis-acceptance): the
     machine code numba compiles in a process and the code it later loads from its cache differ in the last
     bits (69 of 7600 observed values, at most 9.4e-14 relative); runs that load the cache agree bit for bit.
     In a cold-cache run this process compiles while the Ray workers load the cache (a CI run of 2026-12-18:
-    yaw_max 382704.53523008135 against ...816). OpenBLAS thread counts (1 or 2) change nothing here."""
+    yaw_max 382704.53523008135 against ...816, 1.8e-14; test_sweep.py saw 1.5e-12 in a DEL, so the margin is
+    that file's CROSS_PROCESS_RTOL). OpenBLAS thread counts (1 or 2) change nothing here."""
     for k in metrics:
         a, b = got[k], ref[k]
         try:
@@ -40,7 +41,7 @@ def _assert_same_metrics(got: dict, ref: dict, metrics) -> None:
         except ValueError:
             assert a == b, (k, a, b)
             continue
-        assert fa == pytest.approx(fb, rel=1e-12, abs=0.0) or (fa != fa and fb != fb), (k, a, b)
+        assert fa == pytest.approx(fb, rel=1e-9, abs=0.0) or (fa != fa and fb != fb), (k, a, b)
 
 
 def _free_port() -> int:
