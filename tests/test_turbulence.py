@@ -22,6 +22,8 @@ from wind_turbine_env.wind.turbulence import (
     _coherence_decay,
     _coherence_geometry,
     _factor_chunk,
+    _kaimal_band_variance,
+    _paired_irfft,
     _unit_phasors,
     _veers_field,
     clear_factor_cache,
@@ -304,6 +306,56 @@ def test_cached_factors_match_direct_veers(n_points, duration, v_hub):
     ref = _veers_field(np.random.default_rng(11), g, v_hub, sigma, L1, None, L1)
     assert coherence_factors(g, v_hub=v_hub, coherence_scale=L1).shape[0] < g.t.size // 2  # a cut-off applies
     np.testing.assert_allclose(u, ref, rtol=0, atol=1e-13 * sigma)
+
+
+@pytest.mark.parametrize("nt, n", [(601, 25), (600, 25), (601, 16), (600, 1), (12041, 81)])
+def test_paired_irfft_matches_numpy_irfft(nt, n):
+    """Two real series per complex inverse FFT give numpy's irfft to round-off, for odd and even
+    lengths and series counts (a lone last series), ignoring the imaginary parts of the zero and
+    Nyquist bins as irfft does (measured max difference 3e-15 of the std)."""
+    rng = np.random.default_rng(nt + n)
+    parts = rng.normal(size=(nt // 2 + 1, n, 2))
+    amp = rng.uniform(0.5, 2.0, nt // 2)
+    spec = parts.view(np.complex128)[..., 0] * np.concatenate([[1.0], amp])[:, None]
+    ref = np.fft.irfft(spec, n=nt, axis=0)
+    u = _paired_irfft(parts, amp, nt)
+    assert u.shape == (nt, n)
+    np.testing.assert_allclose(u, ref, rtol=0, atol=1e-13 * ref.std())
+
+
+@pytest.mark.parametrize("n_points, duration", [(5, 30.0), (4, 29.95)])
+def test_field_matches_straightforward_veers_sum(n_points, duration):
+    """The generator against the Veers formula written out: the full coherence matrix of every
+    frequency from :func:`iec_coherence` on the grid points' distances, its Cholesky factor, numpy's
+    cos and sin of the same phases, and the inverse DFT as an explicit sum over frequencies (601
+    samples, a prime, and 600). Every value agrees to 1e-12 of the field's std (measured 7e-15):
+    the paired FFT, the cut-off factors and the compiled phasors change the field by round-off only."""
+    g = rotor_grid(ROTOR_RADIUS, n_points=n_points, duration=duration)
+    nt, nz, ny = g.shape
+    n, nf, dt = nz * ny, nt // 2, g.dt
+    sigma = iec_ntm_sigma(V_HUB, "A")
+    u = generate_kaimal_field(np.random.default_rng(5), g, v_hub=V_HUB, hub_height=HUB_HEIGHT, sigma=sigma)
+
+    k = np.arange(1, nf + 1)
+    df = 1.0 / (nt * dt)
+    w = _kaimal_band_variance((k - 0.5) * df, np.minimum((k + 0.5) * df, 0.5 / dt), sigma, V_HUB, L1)
+    amp = nt * np.sqrt(0.5 * w)
+    phi = np.random.default_rng(5).uniform(0.0, 2.0 * np.pi, size=(nf, n))
+    x = np.exp(1j * phi)
+    if nt % 2 == 0:  # the real Nyquist bin: random sign, full variance
+        x[-1] = np.where(x[-1].real >= 0.0, 1.0, -1.0)
+        amp[-1] = nt * np.sqrt(w[-1])
+    zz, yy = np.meshgrid(g.z, g.y, indexing="ij")
+    r = np.hypot(zz.ravel()[:, None] - zz.ravel()[None, :], yy.ravel()[:, None] - yy.ravel()[None, :])
+    coh = iec_coherence(k[:, None, None] * df, r[None], V_HUB, L1)
+    X = amp[:, None] * np.einsum("kij,kj->ki", np.linalg.cholesky(coh), x)  # (nf, n)
+    # x_t = (1/nt) sum over the two-sided spectrum = (2/nt) Re sum_k c_k X_k e^(2 pi i k t / nt), c = 1/2 at Nyquist
+    c = np.ones(nf)
+    if nt % 2 == 0:
+        c[-1] = 0.5
+    e = np.exp(2j * np.pi * ((np.arange(nt)[:, None] * k[None, :]) % nt) / nt)  # exact angle reduction
+    ref = (2.0 / nt) * (e @ (c[:, None] * X)).real
+    np.testing.assert_allclose(u.reshape(nt, n), ref, rtol=0, atol=1e-12 * ref.std())
 
 
 def test_identity_cutoff_is_tight_and_round_off():

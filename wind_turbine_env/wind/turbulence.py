@@ -37,7 +37,8 @@ on the seed or ``sigma``: :func:`coherence_factors` builds them once (in
 frequency chunks of about 16 MB) and keeps them in a least-recently-used cache
 (512 MiB by default, :func:`factor_cache_bytes`), so a reset with a cached key
 costs the phases, one pass of triangular matrix-vector products (compiled, the
-factors stored packed) and one inverse FFT. Coherence
+factors stored packed) and one inverse FFT (the real series two at a time as the real and imaginary
+parts of one complex series: see :func:`_paired_irfft`). Coherence
 decays quickly with frequency: above a cut-off (5.5 Hz for the default 9 x 9
 grid at 15 m/s) every row's off-diagonal coherence sum is below ``2^-56``, the
 factor is the identity to round-off and is neither stored nor applied. The
@@ -119,6 +120,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+import scipy.fft
 from scipy.fft import next_fast_len
 
 __all__ = [
@@ -768,8 +770,12 @@ _PIO2_HI, _PIO2_LO = 1.57079632673412561417e00, 6.07710050650619224932e-11
 def _unit_phasors(phi, out):  # pragma: no cover - compiled
     """``out[..., 0] = cos(phi)``, ``out[..., 1] = sin(phi)`` for ``phi`` in ``[0, 2 pi)``, within one
     ulp of libm. Branch-free, so that LLVM vectorises it (numpy's float64 cos and sin are scalar
-    calls on AVX2 machines). Reduction to ``|r| <= pi/4`` by the nearest multiple of pi/2."""
+    calls on AVX2 machines). Reduction to ``|r| <= pi/4`` by the nearest multiple of pi/2. Each row
+    is evaluated into two planar buffers and then interleaved into ``out``: with the interleaved
+    stores in the same loop LLVM does not vectorise it (4x slower, the same values)."""
     n0, n1 = phi.shape
+    cb = np.empty(n1)
+    sb = np.empty(n1)
     for a in range(n0):
         for b in range(n1):
             x = phi[a, b]
@@ -780,12 +786,67 @@ def _unit_phasors(phi, out):  # pragma: no cover - compiled
             hz = 0.5 * z
             w = 1.0 - hz
             c = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
-            iq = int(q)
-            swap = (iq & 1) == 1  # quadrant iq: (cos, sin) = (c, s), (-s, c), (-c, -s), (s, -c)
+            iq = q - 4.0 * np.floor(0.25 * q)  # quadrant 0..3 (exact): (cos, sin) = (c, s), (-s, c), (-c, -s), (s, -c)
+            swap = (iq == 1.0) | (iq == 3.0)
             cc = s if swap else c
             ss = c if swap else s
-            out[a, b, 0] = -cc if ((iq + 1) & 2) else cc
-            out[a, b, 1] = -ss if (iq & 2) else ss
+            cb[b] = -cc if ((iq == 1.0) | (iq == 2.0)) else cc
+            sb[b] = -ss if (iq >= 2.0) else ss
+        for b in range(n1):
+            out[a, b, 0] = cb[b]
+            out[a, b, 1] = sb[b]
+
+
+@njit(cache=True, error_model="numpy")
+def _hermitian_pairs(parts, amp, nt, z):  # pragma: no cover - compiled
+    """Spectrum ``z`` ((nt, m, 2), real and imaginary parts) of the complex series ``x_2p + i x_2p+1``
+    whose real series ``x_j`` have the one-sided spectra ``parts[k, j]`` (``k = 0 .. nt // 2``) scaled
+    by ``amp[k - 1]`` for ``k >= 1``: ``Z_k = X_k + i Y_k`` and ``Z_(nt-k) = conj(X_k) + i conj(Y_k)``.
+    As numpy's ``irfft`` does, the imaginary parts of the zero and (even ``nt``) Nyquist bins are
+    ignored. An odd number of series leaves ``Y = 0`` in the last pair."""
+    nk, n, _ = parts.shape
+    m = z.shape[1]
+    for p in range(m):
+        j = 2 * p
+        z[0, p, 0] = parts[0, j, 0]
+        z[0, p, 1] = parts[0, j + 1, 0] if j + 1 < n else 0.0
+    for k in range(1, nk):
+        a = amp[k - 1]
+        km = nt - k
+        for p in range(m):
+            j = 2 * p
+            xr = parts[k, j, 0] * a
+            xi = parts[k, j, 1] * a
+            yr = 0.0
+            yi = 0.0
+            if j + 1 < n:
+                yr = parts[k, j + 1, 0] * a
+                yi = parts[k, j + 1, 1] * a
+            if km == k:  # the real Nyquist bin
+                z[k, p, 0] = xr
+                z[k, p, 1] = yr
+            else:
+                z[k, p, 0] = xr - yi
+                z[k, p, 1] = xi + yr
+                z[km, p, 0] = xr + yi
+                z[km, p, 1] = yr - xi
+
+
+def _paired_irfft(parts: np.ndarray, amp: np.ndarray, nt: int) -> np.ndarray:
+    """``numpy.fft.irfft`` along axis 0 of the ``n`` one-sided spectra ``parts`` ((nt // 2 + 1, n, 2),
+    real and imaginary parts, rows ``k >= 1`` scaled by ``amp[k - 1]``), to round-off: ``(nt, n)``.
+
+    The series are real, so two of them are the real and imaginary parts of one complex inverse FFT
+    (:func:`_hermitian_pairs`). For a prime ``nt`` (12041 samples for the default 602 s field) pocketfft
+    computes a real transform as a complex Bluestein transform of length ``nt``, so the pairs halve
+    the cost of the field's FFT (README, Speed). The transform runs along axis 0 of ``(nt, m)``: as
+    fast as a contiguous axis here, and the series are then a strided view of it."""
+    n = parts.shape[1]
+    m = (n + 1) // 2
+    z = np.empty((nt, m), dtype=np.complex128)
+    _hermitian_pairs(parts, amp, nt, z.view(np.float64).reshape(nt, m, 2))
+    z = scipy.fft.ifft(z, axis=0, overwrite_x=True)
+    return z.view(np.float64)[:, :n]
 
 
 def _veers_field(rng: np.random.Generator, grid: TurbulenceGrid, v: float, s: float, L: float,
@@ -794,8 +855,9 @@ def _veers_field(rng: np.random.Generator, grid: TurbulenceGrid, v: float, s: fl
 
     ``chol`` is the stack of :func:`coherence_factors`. With ``chol=None`` every factor is built
     and applied chunk by chunk, with no cut-off and no cache (needs ``coherence_scale``), and the
-    phasors come from numpy's cos and sin: the direct form of the method, the generator before the
-    cache bit for bit, kept as the reference of the tests and the benchmark."""
+    phasors come from numpy's cos and sin and the series from numpy's ``irfft``: the direct form of
+    the method, the generator before the cache bit for bit, kept as the reference of the tests and
+    the benchmark."""
     nt, nz, ny = grid.shape
     n = nz * ny
     dt = grid.dt
@@ -831,9 +893,9 @@ def _veers_field(rng: np.random.Generator, grid: TurbulenceGrid, v: float, s: fl
         for start in range(0, nf, chunk):
             sl = slice(1 + start, 1 + min(start + chunk, nf))
             parts[sl] = np.matmul(_factor_chunk(kappa[sl.start - 1 : sl.stop - 1], *geometry), parts[sl])
-    else:  # cached factors of the lowest frequencies, the identity above them
+        parts[1:] *= amp[:, None, None]
+        u = np.fft.irfft(spec, n=nt, axis=0)  # (nt, N)
+    else:  # cached factors of the lowest frequencies, the identity above them; the series in pairs
         _apply_packed_lower(chol, parts)
-    parts[1:] *= amp[:, None, None]
-
-    u = np.fft.irfft(spec, n=nt, axis=0)  # (nt, N)
+        u = _paired_irfft(parts, amp, nt)
     return np.ascontiguousarray(u.reshape(nt, nz, ny), dtype=np.float64)
