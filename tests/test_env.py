@@ -176,6 +176,26 @@ def test_vector_env_equals_single_envs():
     assert np.allclose(infos["time"], 0.0)
 
 
+def test_step_flags_and_rewards_not_shared_between_steps():
+    """The core returns one shared read-only array of terminated flags in every step in which no episode
+    ended (no allocation); the vector env hands out its own writable copies, and its rewards and reward
+    terms are new arrays each step, so an array kept from one step is not changed by the next."""
+    venv = gym.make_vec("WindTurbineWake-v0", num_envs=2, **SHORT)
+    venv.reset(seed=3)
+    acts = np.zeros((2, 3), np.float32)
+    first = venv.step(acts)
+    kept = [a.copy() for a in (first[1], first[2], first[4]["reward_yaw"])]
+    second = venv.step(acts)
+    for a, b, c in zip((first[1], first[2], first[4]["reward_yaw"]), (second[1], second[2], second[4]["reward_yaw"]),
+                       kept):
+        assert a is not b and not np.shares_memory(a, b)
+        assert np.array_equal(a, c)
+    assert first[2].flags.writeable
+    core = venv.unwrapped.core
+    flags = core.advance()
+    assert flags is core.advance() and not flags.flags.writeable and not flags.any()
+
+
 def test_bad_constructor_input():
     with pytest.raises(ValueError, match=r"unknown control_mode 'x'; valid: \['ipc', 'full'\]"):
         WindTurbineWakeEnv(control_mode="x")

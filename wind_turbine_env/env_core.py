@@ -237,7 +237,9 @@ class TurbineBatch:
         self.steps = np.zeros(batch, np.int64)
         self.end = np.full(batch, "", dtype=object)   # why each turbine's episode ended ("" = running)
         self._ended = False                            # any entry of ``end`` set by the last step
-        self.terminated = np.zeros(batch, bool)
+        self._no_end = np.zeros(batch, bool)          # the flags of a step in which no episode ended
+        self._no_end.flags.writeable = False           # (shared by every such step: read-only)
+        self.terminated = self._no_end
         # the step's constants, looked up once
         self._i = {k: O[k] for k in ("time", "rotor_speed", "generator_speed", "pitch1", "tip_clearance",
                                      "azimuth", "pitch_rate1", "power")}
@@ -343,7 +345,8 @@ class TurbineBatch:
             self.torque_ref[:] = 0.5 * (a[:, 3] + 1.0) * p.generator_torque_max
 
     def advance(self) -> np.ndarray:
-        """One control period; returns the terminated flags (B,), the reasons in ``self.end``."""
+        """One control period; returns the terminated flags (B,), the reasons in ``self.end``. In a step in
+        which no episode ended the flags are one shared read-only array: copy them to keep or change them."""
         if self._ended:
             self.end[:] = ""
         ended = False
@@ -379,7 +382,7 @@ class TurbineBatch:
         if self.control_mode == "ipc":
             self.pitch_ctrl.update_measured(meas, i_om, i_p)
         self._ended = ended
-        self.terminated = self.end != "" if ended else np.zeros(self.batch, bool)
+        self.terminated = self.end != "" if ended else self._no_end
         return self.terminated
 
     def observation(self) -> np.ndarray:
@@ -394,7 +397,8 @@ class TurbineBatch:
         return obs
 
     def reward(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """The rewards (B,) and their terms, each (B,)."""
+        """The rewards (B,) and their terms, each (B,): views of one new array per call (the vector env
+        returns them as they are)."""
         terms = np.empty((4, self.batch))
         _reward(self.out, self.i_yaw, self._i["pitch_rate1"], self._i["power"], self.power_set, self._reward_coef,
                 terms)

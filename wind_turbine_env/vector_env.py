@@ -106,8 +106,7 @@ class WindTurbineWakeVectorEnv(gym.vector.VectorEnv):
         truncated = np.zeros(self.num_envs, bool)
         if self.max_episode_steps is not None:
             truncated = (core.steps >= self.max_episode_steps) & ~terminated
-        reward, terms = core.reward()
-        reward = reward.copy()
+        reward, terms = core.reward()  # fresh arrays every step (terms go into the infos)
         ends = core.end.copy()
         restart = np.flatnonzero(self._done)
         if restart.size:  # NEXT_STEP autoreset: these sub-envs start again, their action is ignored
