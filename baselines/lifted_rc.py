@@ -51,7 +51,8 @@ Design, step by step (:func:`design`):
 Run time (:class:`LiftedRCPolicy`): the yaw moment is binned by azimuth into e_j over each third
 revolution; at each period boundary df_j = -L [dx_hat; e_{j-1}], f_j = f_{j-1} + df_j, with dx_hat predicted by the
 reduced lifted model (dx_hat_{j+1} = F_r dx_hat_j + G_r df_j: the plant state is not measured), and the
-memory is updated. Designs are cached on disk (``~/.cache/wind_turbine_env``), keyed by their inputs.
+memory is updated (with a delayed yaw-moment sensor, d samples after the boundary: the design's lifted
+plant knows it, :func:`delayed_update`). Designs are cached on disk (``~/.cache/wind_turbine_env``), keyed by their inputs.
 """
 from __future__ import annotations
 
@@ -92,6 +93,7 @@ class DesignOptions:
     w_rate: float = 1.0e-2         # weight on the memory's azimuth differences [1/deg^2]
     w_delta: float = 0.3           # weight on the change per period [1/deg^2] (chosen on tuning seeds 50-51)
     control_dt: float = 0.025
+    measurement_delay: int = 0     # control periods the yaw-moment sensor lags (the update comes that late)
 
     def validate(self) -> None:
         from wind_turbine_env.simulator import STRUCTURES
@@ -111,6 +113,10 @@ class DesignOptions:
             raise ValueError(f"hsv_tol = {self.hsv_tol} is outside the allowed range (0, 1)")
         if not (np.isfinite(self.yaw_ref) and self.yaw_ref > 0):
             raise ValueError(f"yaw_ref = {self.yaw_ref} N m is outside the allowed range (0, inf)")
+        d = self.measurement_delay
+        if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 0 <= d <= 10:
+            raise ValueError(f"measurement_delay = {d!r} is outside the allowed range [0, 10] (whole control "
+                             "periods)")
 
 
 @dataclass
@@ -251,6 +257,31 @@ def output_feedback(F, G, H, J):
     return Ap, Bp, Cp, J
 
 
+def delayed_update(F, G, H, J, d: int):
+    """The lifted plant when the period's last yaw-moment sample arrives ``d`` control periods late (a sensor
+    delay of d periods, known from the sensor set): the memory update f_j = f_{j-1} + df_j can only be made
+    d samples after the azimuth boundary, so over output period j the first d samples still carry f_{j-1},
+    i.e. the increment df_{j-1}, and the others df_j. With G = [G_a G_b], J = [J_a J_b] split after the
+    first d samples (3 d columns: lifted order is sample-major) and z_j = S_a df_{j-1} (those d samples of
+    the previous increment) the exact lifted plant is
+
+        [dx; z]_{j+1} = [[F, G_a], [0, 0]] [dx; z]_j + [[G_b S_b], [S_a]] df_j,
+        e_j = [H, J_a] [dx; z]_j + J_b S_b df_j
+
+    (S_a, S_b the selections of the first d and the last N - d samples). The design's later steps apply to
+    it unchanged. ``d = 0`` returns the very arrays given (no redesign: ideal sensors give the same gain)."""
+    if d == 0:
+        return F, G, H, J
+    n, k = F.shape[0], 3 * d
+    Gb, Jb = G.copy(), J.copy()
+    Gb[:, :k] = 0.0
+    Jb[:, :k] = 0.0
+    Fd = np.block([[F, G[:, :k]], [np.zeros((k, n)), np.zeros((k, k))]])
+    Gd = np.vstack([Gb, np.eye(k, G.shape[1])])
+    Hd = np.hstack([H, J[:, :k]])
+    return Fd, Gd, Hd, Jb
+
+
 def pbh_checks(F, G, H, J, tol=1e-9) -> tuple[bool, bool, np.ndarray, dict]:
     """Observability of (A', C') and controllability of (A', B'), eq. 16.32-16.61, computed.
 
@@ -348,6 +379,7 @@ def design(opts: DesignOptions | None = None, *, cache: bool = True, **kw) -> Li
     H = scale * Mout @ H
     J = scale * d2r * Mout @ J   # f in degrees inside the design
     G = d2r * G
+    F, G, H, J = delayed_update(F, G, H, J, opts.measurement_delay)
     observable, controllable, csv, checks = pbh_checks(F, G, H, J)
     if not controllable:
         raise ValueError("lifted-rc design is not stabilisable: H (F - I)^-1 G - J has no full row rank "
@@ -464,7 +496,10 @@ def cache_path(prefix: str, key: dict, turbine: str = "windpact-1.5mw") -> Path:
 
 
 def _cache_path(opts: DesignOptions) -> Path:
-    return cache_path("lifted_rc", {**asdict(opts), "fmt": 1}, opts.turbine)
+    key = asdict(opts)
+    if key["measurement_delay"] == 0:  # the key of the designs before the option existed
+        del key["measurement_delay"]
+    return cache_path("lifted_rc", {**key, "fmt": 1}, opts.turbine)
 
 
 _ARRAYS = ("F", "Gp", "H", "J", "Fr", "Gr", "Hr", "hsv", "hsv_reduced", "controllability_sv", "L")
@@ -503,6 +538,9 @@ class LiftedRCPolicy:
     period boundaries come when its last sample has arrived), and the memory is read at the azimuth now,
     psi + omega d_psi dt. Without it a single period of loop latency is a phase error the design does not
     know, large for the memory's high harmonics (39 bins per period).
+    The period's last sample then arrives d_M periods after the azimuth boundary, so the memory update comes
+    d_M samples late; the design takes that into its lifted plant (``measurement_delay`` = d_M,
+    :func:`delayed_update`). Ideal sensors: d_M = 0, the design and the actions are those without it.
     """
 
     name = "lifted-rc"
@@ -529,7 +567,9 @@ class LiftedRCPolicy:
         bad = set(options) - valid
         if bad:
             raise ValueError(f"unknown lifted-rc option(s) {sorted(bad)}; valid: {sorted(valid)}")
-        self._options = {"turbine": u.scenario.turbine, "structure": u.core.config.structure, **options}
+        # the yaw moment's period ends d_M samples late (see act): the design knows it (delayed_update)
+        late = {"measurement_delay": self.moment_delay} if self.moment_delay else {}
+        self._options = {"turbine": u.scenario.turbine, "structure": u.core.config.structure, **late, **options}
         self._fixed = design is not None
         if design is None:  # designed at the scenario's mean wind; re-scheduled per episode in act()
             ws = u.scenario.wind.mean.speed or 15.0
