@@ -294,3 +294,50 @@ def test_forgetting_memory_fades_without_error(d):
             assert np.linalg.norm(pol.g) < 0.5 * np.linalg.norm(g0)
     with pytest.raises(ValueError, match=r"forget = 0.0 is outside the allowed range \(0, 1\]"):
         LiftedRCPolicy(env, design=d, forget=0.0)
+
+
+def test_delayed_update_is_the_lifted_plant_with_a_late_memory_update():
+    """delayed_update(d) against the plain lifted plant driven by what a late update applies: over period j
+    the first d samples (3 d lifted inputs) still carry df_{j-1}, the others df_j; d = 0 is the plant itself."""
+    from baselines.lifted_rc import delayed_update
+
+    rng = np.random.default_rng(3)
+    n, N, q, d = 5, 4, 4, 1
+    F = 0.4 * rng.standard_normal((n, n))
+    G, H, J = rng.standard_normal((n, 3 * N)), rng.standard_normal((q, n)), rng.standard_normal((q, 3 * N))
+    assert all(a is b for a, b in zip(delayed_update(F, G, H, J, 0), (F, G, H, J)))
+    Fd, Gd, Hd, Jd = delayed_update(F, G, H, J, d)
+    x, xd, prev = np.zeros(n), np.zeros(n + 3 * d), np.zeros(3 * N)
+    for _ in range(6):
+        df = rng.standard_normal(3 * N)
+        u = np.concatenate([prev[:3 * d], df[3 * d:]])
+        e, ed = H @ x + J @ u, Hd @ xd + Jd @ df
+        np.testing.assert_allclose(ed, e, rtol=0, atol=1e-12)
+        x, xd, prev = F @ x + G @ u, Fd @ xd + Gd @ df, df
+    with pytest.raises(ValueError, match=r"measurement_delay = -1 is outside the allowed range \[0, 10\]"):
+        DesignOptions(measurement_delay=-1).validate()
+    with pytest.raises(ValueError, match=r"measurement_delay = 0.5 is outside the allowed range \[0, 10\]"):
+        DesignOptions(measurement_delay=0.5).validate()
+
+
+@pytest.mark.slow  # RC design
+def test_ideal_sensors_keep_the_design_and_realistic_ones_tell_it_the_delay(d):
+    """Ideal sensors: no measurement_delay in the design options and the cache key of the designs made before
+    the option existed (same inputs, same arithmetic: the README's ideal-sensor figures hold bit for bit).
+    The realistic set's 25 ms yaw-moment delay is one control period for the design."""
+    from dataclasses import asdict
+
+    from baselines.lifted_rc import _cache_path, cache_path
+
+    ideal = LiftedRCPolicy(WindTurbineWakeEnv(scenario="steady-15", episode_duration=5))
+    assert ideal.d.options.measurement_delay == 0 and "measurement_delay" not in ideal._options
+    old_key = {k: v for k, v in asdict(ideal.d.options).items() if k != "measurement_delay"}
+    assert _cache_path(ideal.d.options) == cache_path("lifted_rc", {**old_key, "fmt": 1})
+    np.testing.assert_array_equal(ideal.d.L, d.L)  # the fixture's default design, made separately
+    env = WindTurbineWakeEnv(scenario="steady-15", scenario_overrides={"sensors": "realistic"}, episode_duration=5)
+    real = LiftedRCPolicy(env, design=d)
+    assert real._options["measurement_delay"] == 1
+    late = design(measurement_delay=1)
+    assert late.F.shape[0] == d.F.shape[0] + 3 and late.L.shape == d.L.shape
+    M = [x.H @ np.linalg.solve(np.eye(x.F.shape[0]) - x.F, x.Gp) + x.J for x in (d, late)]
+    np.testing.assert_allclose(M[1], M[0], rtol=0, atol=1e-9 * np.abs(M[0]).max())  # same steady map
