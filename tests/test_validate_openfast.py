@@ -222,15 +222,10 @@ for _case in V.CASES.values():  # channels the hinge model does not have at all
             XFAIL_HINGE[(_case.name, _q.label)] = f"{_NA.format(_q.channel)}"
 
 # Measured with SimConfig(structure="modal") on temporary merges of branch modal at 797b144 and 9d50cc5, remeasured
-# on branch flex1p with the element normal tilted by the blade slope (AeroDyn's frame).
-_OPEN = "not isolated"
+# on branch flex1p with the element normal tilted by the blade slope (AeroDyn's frame) and on branch myp with
+# the radial part of the bent blade's normal force (S1, S3 YawBrMyp and S6 YawBrMzp means now met).
 _NOISE = "OpenFAST's 1P of the yaw-bearing moment is at its noise level (< 1 kN m, no rotor imbalance)"
-_YAWBRMYP = ("not isolated: the tower-top tilt moment mean, {} kN m against the 10 kN m target, after the element "
-             "normal follows the blade's slope as AeroDyn's (tests/data/openfast/notes/flexible-blade-1p.md)")
 XFAIL_MODAL = {
-    ("S1", "YawBrMyp mean"): _YAWBRMYP.format("+11.2"),
-    ("S3", "YawBrMyp mean"): _YAWBRMYP.format("+10.3") + "; S3 has no shaft tilt",
-    ("S6", "YawBrMzp mean"): f"{_OPEN}: +10.5 kN m against the 10 kN m target (RtAeroMzi +5.2)",
     ("S6", "YawBrMzp 1P"): f"{_NOISE}",
     # R1, the r-test 12 m/s field (7 x 7 points 14 m apart, window [15, 40] s)
     ("R1", "RootMyc1 DEL m=10"): "not isolated: +10.2 % against the 10 % target (the 1P is within 10 %, +9.7 %)",
@@ -411,6 +406,48 @@ def test_shaft_tilt_part_of_the_flexible_1p_loss_as_in_openfast():
 
     assert part("openfast") == pytest.approx(-0.043, abs=0.002)
     assert part("ours") == pytest.approx(part("openfast"), abs=0.01)
+
+
+@functools.lru_cache(maxsize=None)
+def _outputs(name: str) -> dict[str, float]:
+    """Settled means of every output of the modal model in case ``name`` (the load channels SI, as the
+    simulator gives them), for channels the comparison table does not carry."""
+    from wind_turbine_env.simulator import OUTPUT_INDEX, Simulator
+    from wind_turbine_env.wind.realization import realize
+    case = V.CASES[name]
+    p, cfg, wind, _ = V.case_setup(case, "modal")
+    w = realize(wind, np.random.default_rng(0), duration=case.t_max + 2.0, rotor_radius=p.tip_radius,
+                hub_height=p.hub_height)
+    sim = Simulator(p, cfg, [w])
+    pitch = np.radians(case.pitch_deg)
+    st = sim.new_state(rotor_speed=case.rotor_speed_rpm * V.RPM, pitch=pitch, gen_torque=0.0)
+    n = int(round(case.t_max / cfg.control_dt))
+    rows = np.array([sim.step(st, np.full((1, 3), pitch), np.zeros(1))[0] for _ in range(n)])
+    sel = case.window.mask(rows[:, OUTPUT_INDEX["time"]])
+    return {k: float(rows[sel, j].mean()) for k, j in OUTPUT_INDEX.items()}
+
+
+def _hub_mean(case: str, channel: str) -> float:
+    """Mean of an OpenFAST hub-load channel kept in ``<case>_hub.csv.gz`` (45-60 s, ElastoDyn units)."""
+    d = V.read_csv(DATA / case / f"{case}_hub.csv.gz")
+    return float(d[channel][V.CASES[case].window.mask(d["Time"])].mean())
+
+
+@pytest.mark.slow
+def test_bent_blade_normal_force_pulls_the_hub_down_as_in_openfast():
+    """AeroDyn's normal force acts along the deflected element's normal, so a blade bent downwind pulls its
+    root inwards by sum(s fn); the blade at the top, in the stronger sheared wind, pulls harder: a downward
+    rotor force that the overhang (3.3 m upwind) turns into a tilt moment. FlapDOF1 alone (V9 - V8) moves
+    OpenFAST's YawBrFzp by -0.74 kN, ours by -0.30 without that radial part (YawBrMyp -14.3 against
+    -17.6 kN m); with it -0.78 kN (YawBrMyp -16.0)."""
+    of = _hub_mean("V9", "YawBrFzp") - _hub_mean("V8", "YawBrFzp")
+    ours = (_outputs("V9")["YawBrFzp"] - _outputs("V8")["YawBrFzp"]) / 1e3
+    assert of == pytest.approx(-0.742, abs=0.005)
+    assert ours == pytest.approx(of, abs=0.1)
+    of = _hub_mean("V9", "YawBrMyp") - _hub_mean("V8", "YawBrMyp")
+    ours = (_outputs("V9")["YawBrMyp"] - _outputs("V8")["YawBrMyp"]) / 1e3
+    assert of == pytest.approx(-17.65, abs=0.05)
+    assert ours == pytest.approx(of, abs=2.0)
 
 
 def _ad_spans() -> np.ndarray:

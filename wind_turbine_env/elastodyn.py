@@ -722,9 +722,21 @@ def accelerations(sp, phia, r_aero, q, v, veff, psi, beta, fn, ft, tau_gen, a, w
         st = 0.0
         srn = 0.0
         srt = 0.0
+        fsx0 = 0.0  # sum fn phi'_L: the normal force's radial part on the bent blade (below)
+        fsx1 = 0.0
+        fsx2 = 0.0
+        fsy0 = 0.0
+        fsy1 = 0.0
+        fsy2 = 0.0
         for i in range(n):
             f1 = fn[k, i]
             f2 = ft[k, i]
+            fsx0 += f1 * phia[0, 2, i]
+            fsy0 += f1 * phia[0, 3, i]
+            fsx1 += f1 * phia[1, 2, i]
+            fsy1 += f1 * phia[1, 3, i]
+            fsx2 += f1 * phia[2, 2, i]
+            fsy2 += f1 * phia[2, 3, i]
             fnx0 += f1 * phia[0, 0, i]
             fny0 += f1 * phia[0, 1, i]
             fnx1 += f1 * phia[1, 0, i]
@@ -759,10 +771,15 @@ def accelerations(sp, phia, r_aero, q, v, veff, psi, beta, fn, ft, tau_gen, a, w
             work[o + L] = (work[o + L] - acc) * sp[SP_MASK + 3 * k + L]
         gux += s0x * q[3 * k] + s1x * q[3 * k + 1] + s2x * q[3 * k + 2]
         guy += s0y * q[3 * k] + s1y * q[3 * k + 1] + s2y * q[3 * k + 2]
-        # totals: F_k = sn c1 + st e_t; M_k = r_apex x F_k - srn e_t + srt c1
-        bfx = sn * cg + st * etx
-        bfy = st * ety
-        bfz = -sn * sg + st * etz
+        # totals: F_k = sn c1 + st e_t + fr e_r; M_k = r_apex x F_k - srn e_t + srt c1. fr: AeroDyn's normal
+        # force acts along the deflected element's normal cos(s) c1 - sin(s) e_r (s the out-of-plane slope,
+        # the frame of modal_kernel._aero_modal), so a bent blade pulls its root inwards by sum s fn (first
+        # order; through the apex, so no moment about it; cos(s) and the arm u x e_r are second order)
+        fr = -(q[3 * k] * (fsx0 * cb + fsy0 * sb) + q[3 * k + 1] * (fsx1 * cb + fsy1 * sb)
+               + q[3 * k + 2] * (fsx2 * cb + fsy2 * sb))
+        bfx = sn * cg + st * etx + fr * erx
+        bfy = st * ety + fr * ery
+        bfz = -sn * sg + st * etz + fr * erz
         fx += bfx
         fy += bfy
         fz += bfz
@@ -1010,6 +1027,7 @@ def load_outputs(sp, phia, r_aero, q, v, a, psi, beta, fn, ft, out, work):
         st = 0.0
         srn = 0.0
         srt = 0.0
+        sfr = 0.0
         for i in range(n):
             f1 = fn[k, i]
             f2 = ft[k, i]
@@ -1019,12 +1037,15 @@ def load_outputs(sp, phia, r_aero, q, v, a, psi, beta, fn, ft, out, work):
             srt += f2 * r_aero[i]
             u1 = 0.0
             u2 = 0.0
+            s1 = 0.0
             for L in range(3):
                 px = phia[L, 0, i]
                 py = phia[L, 1, i]
                 u1 += q[3 * k + L] * (px * cb + py * sb)
                 u2 += q[3 * k + L] * (-px * sb + py * cb)
+                s1 += q[3 * k + L] * (phia[L, 2, i] * cb + phia[L, 3, i] * sb)
             mzs += u1 * f2 + u2 * f1
+            sfr -= s1 * f1  # radial part of the normal force on the bent blade (see accelerations)
         # ---- root moment (inertial components), then projections
         # aero: (sum s fn) i2 + (sum s ft) c1, i2 = -e_t; pitching moment -sum (u1 ft + u2 fn) e_r
         asn = srn - rh * sn
@@ -1098,9 +1119,9 @@ def load_outputs(sp, phia, r_aero, q, v, a, psi, beta, fn, ft, out, work):
         maz -= cz
         # rotor-relative accelerations of the blade seen at the apex: -sum m r e_r x (thdd x r e_r) etc. are
         # in the rigid rotor inertia below; the blade vibration force on the shaft:
-        fox += sn * cg + st * etx - sax - om2 * sbq * etx - 2.0 * om * sbv * erx
-        foy += st * ety - say - om2 * sbq * ety - 2.0 * om * sbv * ery
-        foz += -sn * sg + st * etz - saz - om2 * sbq * etz - 2.0 * om * sbv * erz
+        fox += sn * cg + st * etx + sfr * erx - sax - om2 * sbq * etx - 2.0 * om * sbv * erx
+        foy += st * ety + sfr * ery - say - om2 * sbq * ety - 2.0 * om * sbv * ery
+        foz += -sn * sg + st * etz + sfr * erz - saz - om2 * sbq * etz - 2.0 * om * sbv * erz
     # rigid rotor and hub about the apex: spin acceleration, tower-top rotation, gyroscopic
     jr = sp[SP_JROT]
     max_ -= jr * psidd * cg
