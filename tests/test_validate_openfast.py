@@ -439,7 +439,7 @@ def test_bent_blade_normal_force_pulls_the_hub_down_as_in_openfast():
     root inwards by sum(s fn); the blade at the top, in the stronger sheared wind, pulls harder: a downward
     rotor force that the overhang (3.3 m upwind) turns into a tilt moment. FlapDOF1 alone (V9 - V8) moves
     OpenFAST's YawBrFzp by -0.74 kN, ours by -0.30 without that radial part (YawBrMyp -14.3 against
-    -17.6 kN m); with it -0.78 kN (YawBrMyp -16.0)."""
+    -17.6 kN m); with it -0.78 kN (YawBrMyp -16.0). Also TipDzc1 (ElastoDyn: -AxRedBld q q / 2)."""
     of = _hub_mean("V9", "YawBrFzp") - _hub_mean("V8", "YawBrFzp")
     ours = (_outputs("V9")["YawBrFzp"] - _outputs("V8")["YawBrFzp"]) / 1e3
     assert of == pytest.approx(-0.742, abs=0.005)
@@ -448,6 +448,7 @@ def test_bent_blade_normal_force_pulls_the_hub_down_as_in_openfast():
     ours = (_outputs("V9")["YawBrMyp"] - _outputs("V8")["YawBrMyp"]) / 1e3
     assert of == pytest.approx(-17.65, abs=0.05)
     assert ours == pytest.approx(of, abs=2.0)
+    assert _outputs("V9")["TipDzc1"] == pytest.approx(_hub_mean("V9", "TipDzc1"), rel=0.03)
 
 
 def _ad_spans() -> np.ndarray:

@@ -95,7 +95,7 @@ class ElastoDynParams:
     dphi: np.ndarray             # (3, 2, n_b) twisted slopes [1/m]
     phi_tip: np.ndarray          # (3, 2)
     dphi_tip: np.ndarray         # (3, 2) twisted slopes at the tip [1/m]
-    axred_tip: np.ndarray        # (3, 3) axial reduction of the tip [1/m]: TipDzc = -q^T A q
+    axred_tip: np.ndarray        # (3, 3) axial reduction of the tip [1/m]: TipDzc = -q^T A q / 2
     blade_mass: float            # [kg]
     blade_first_moment: float    # [kg m] about the root
     blade_second_moment: float   # [kg m^2] about the root
@@ -1022,7 +1022,7 @@ def load_outputs(sp, phia, r_aero, q, v, a, psi, beta, fn, ft, out, work):
         tdz = 0.0
         for L in range(3):
             for m in range(3):
-                tdz -= sp[SP_AXTIP + 3 * L + m] * q[3 * k + L] * q[3 * k + m]
+                tdz -= 0.5 * sp[SP_AXTIP + 3 * L + m] * q[3 * k + L] * q[3 * k + m]  # ED CalculatePositions
         sn = 0.0
         st = 0.0
         srn = 0.0
