@@ -422,7 +422,7 @@ def _outputs(name: str) -> dict[str, float]:
     pitch = np.radians(case.pitch_deg)
     st = sim.new_state(rotor_speed=case.rotor_speed_rpm * V.RPM, pitch=pitch, gen_torque=0.0)
     n = int(round(case.t_max / cfg.control_dt))
-    rows = np.array([sim.step(st, np.full((1, 3), pitch), np.zeros(1))[0] for _ in range(n)])
+    rows = np.array([sim.step(st, np.full((1, 3), pitch), np.zeros(1))[0].copy() for _ in range(n)])
     sel = case.window.mask(rows[:, OUTPUT_INDEX["time"]])
     return {k: float(rows[sel, j].mean()) for k, j in OUTPUT_INDEX.items()}
 
@@ -449,6 +449,23 @@ def test_bent_blade_normal_force_pulls_the_hub_down_as_in_openfast():
     assert of == pytest.approx(-17.65, abs=0.05)
     assert ours == pytest.approx(of, abs=2.0)
     assert _outputs("V9")["TipDzc1"] == pytest.approx(_hub_mean("V9", "TipDzc1"), rel=0.03)
+
+
+@pytest.mark.slow
+def test_tower_potential_flow_scales_with_aerodyns_tower_wind():
+    """The tower's potential flow alone (V1 - V8, rigid rotor): AeroDyn scales it with the wind on its tower
+    mesh, interpolated linearly between the deck's two tower nodes (the ground, where the power law is 0, and
+    the tower top), i.e. 8.9 m/s at the bottom tip's height instead of the sheared 13.4 m/s. With the shear at
+    the height (before) ours had RootMyc1 1P +2.2 %, 3P about +28 %, and YawBrMyp +13.0 against +9.5 kN m."""
+    r = _rows("V1", "modal")
+    assert r["RootMyc1 1P"].error == pytest.approx(0.0, abs=0.01)
+    run, ref, w = _run("V1", "modal"), V.reference(V.CASES["V1"], DATA), V.CASES["V1"].window
+    p3 = [V.statistic(c["Time"], c["RootMyc1"], c["Azimuth"], w, "3P") for c in (ref, run.channels)]
+    assert p3[0] == pytest.approx(16.04, abs=0.01)
+    assert p3[1] == pytest.approx(p3[0], rel=0.05)
+    of, ours = _mean_shift("V8", "V1", "YawBrMyp", "modal")
+    assert of == pytest.approx(9.52, abs=0.01)
+    assert ours == pytest.approx(of, abs=1.0)
 
 
 def _ad_spans() -> np.ndarray:

@@ -192,7 +192,7 @@ def _tower_line(ctx, ff, tline, z_top):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
-def _wind_vec(ctx, shear, turb, ff, twr, prm, tline, tline_ok, noise, k, i, x, y, z, noise_on):
+def _wind_vec(ctx, shear, turb, ff, twr, prm, tline, tline_ok, noise, k, i, x, y, z, noise_on, tower_top_wind=-1.0):
     """Free wind (u, v, w) [m/s, inertial frame] at the point x [m downwind of the tower axis], y [m, +left],
     z [m from the hub]; ``ctx`` from :func:`_wind_ctx`.
 
@@ -203,7 +203,10 @@ def _wind_vec(ctx, shear, turb, ff, twr, prm, tline, tline_ok, noise, k, i, x, y
     in the frame of the wind at the tower (x^ along it, y^ = z^ x x^), with the blade point at (xb, yb) from
     the tower axis and the tower radius r_t, u += W r_t^2 (yb^2 - xb^2) / (xb^2 + yb^2)^2 and
     v += W r_t^2 (-2 xb yb) / (xb^2 + yb^2)^2 (the lateral part); W is the wind at the tower axis at that
-    height (source 0: mean times the shear factor of eq. 4.8, along x)."""
+    height (source 0: mean times the shear factor of eq. 4.8, along x). ``tower_top_wind`` >= 0 (the modal
+    kernel, source 0 with the power law): W as AeroDyn has it, the wind at its tower-mesh nodes interpolated
+    linearly along the element between them (``TwrInfl_NearestLine2Element``: V_rel_tower); the decks' two
+    nodes are the ground, where the power law is 0, and the tower top: W = tower_top_wind z / tower height."""
     vm = ctx.v_mean
     sc = ctx.shear_code
     al = ctx.shear_exp
@@ -229,7 +232,10 @@ def _wind_vec(ctx, shear, turb, ff, twr, prm, tline, tline_ok, noise, k, i, x, y
         rt = ctx.tower_r0 + ctx.tower_dr_dz * zabs
         if src == 0.0:
             r2 = y * y + z * z
-            wt = vm * (1.0 + al * (al - 1.0) * r2 * ctx.inv_8h2) if sc != 0.0 else vm  # eq. 4.8
+            if tower_top_wind >= 0.0:
+                wt = tower_top_wind * zabs / ctx.tower_height
+            else:
+                wt = vm * (1.0 + al * (al - 1.0) * r2 * ctx.inv_8h2) if sc != 0.0 else vm  # eq. 4.8
             ex = 1.0
             ey = 0.0
         else:

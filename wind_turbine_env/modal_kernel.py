@@ -6,7 +6,8 @@ ElastoDyn-type structure of :mod:`wind_turbine_env.elastodyn` in place of the hi
 1. every blade node's position and velocity from the modal coordinates (twisted blade modes, tower-top
    translation and rotation, rotor azimuth): the free wind is evaluated at the deflected node, the
    node's structural velocity in all three directions enters the relative wind, and the element's normal is
-   tilted by the blade's out-of-plane slope there, as in AeroDyn;
+   tilted by the blade's out-of-plane slope there, as in AeroDyn (the tower's potential flow scales with
+   the wind on AeroDyn's tower mesh, linear between its nodes);
 2. BEM node loads (normal and tangential) with the Pitt/Peters skewed-wake correction (skew angle from
    the disk-averaged relative inflow, structural motion included), projected on the modes by
    :func:`elastodyn.accelerations`;
@@ -72,6 +73,11 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
         tline_ok = _tower_line(ctx, ff, tline, min(ctx.hub_height, ctx.tower_height))
     noise = wind.noise[b]
     noise_on = _draw_noise(b, wnd, wind.seed[b], noise, wind.noise_hold, n, nstep)
+    # the wind the tower's potential flow scales with, as AeroDyn's: linear along its tower mesh between the
+    # nodes (the decks': the ground, 0 in the power law, and the tower top), not the shear at the height
+    wtop = -1.0
+    if ctx.source == 0.0 and ctx.shear_code == 1.0:
+        wtop = ctx.v_mean * (ctx.tower_height / ctx.hub_height) ** ctx.shear_exp
     # tower-top translation, rotation and their rates
     top = ed.SP_TOP
     xt = sp[top] * q[9] + sp[top + 2] * q[10]
@@ -124,7 +130,7 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
             xdw = px + ux + xt + tx  # downwind of the tower axis
             # free wind (u, v, w) at the node's inertial position, then in the nacelle frame
             vf, vlat, vvert = _wind_vec(ctx, wind.shear[b], wind.turb[b], ff, twr, prm, tline, tline_ok, noise, k, i,
-                                        xdw * cyw - y * syw, xdw * syw + y * cyw, z, noise_on)
+                                        xdw * cyw - y * syw, xdw * syw + y * cyw, z, noise_on, wtop)
             wxn = vf * cyw + vlat * syw
             wyn = vlat * cyw - vf * syw
             # into the tower-top frame p that the rotor geometry is fixed to: w_p = w - theta x w
