@@ -127,7 +127,10 @@ def _reference_forces(p, psi, beta, q, omega, fn, ft, r_aero, phia, tau_gen):
                 jac[:, plat] = ed._platform_jacobian(p, rho if load else rho + u)
                 jac[:, 13] = jac[:, 14] = np.cross(c1, radii[n] * er)
                 if load:
-                    f += jac.T @ (fn[k, n] * c1 + ft[k, n] * et)
+                    # AeroDyn's normal force along the bent element's normal c1 - s e_r (s its out-of-plane
+                    # slope): the radial part loads the tower through the root, not the blade modes (J . e_r = 0)
+                    s = sum(q[3 * k + L] * (phia[L, 2, n] * cb + phia[L, 3, n] * sb) for L in range(3))
+                    f += jac.T @ (fn[k, n] * (c1 - s * er) + ft[k, n] * et)
                 else:
                     jg = jac.copy()
                     jg[:, 13:] = 0.0  # balanced rotor: gravity torque of the deflections left out
