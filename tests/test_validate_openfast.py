@@ -223,12 +223,11 @@ for _case in V.CASES.values():  # channels the hinge model does not have at all
 
 # Measured with SimConfig(structure="modal") on temporary merges of branch modal at 797b144 and 9d50cc5, remeasured
 # on branch flex1p with the element normal tilted by the blade slope (AeroDyn's frame) and on branch myp with
-# the radial part of the bent blade's normal force (S1, S3 YawBrMyp and S6 YawBrMzp means now met).
+# the radial part of the bent blade's normal force (S1, S3 YawBrMyp and S6 YawBrMzp means now met), AeroDyn's
+# tower-mesh wind in the potential flow and the bent blade's elastic twist (R1 RootMyc1 DEL now met).
 _NOISE = "OpenFAST's 1P of the yaw-bearing moment is at its noise level (< 1 kN m, no rotor imbalance)"
 XFAIL_MODAL = {
     ("S6", "YawBrMzp 1P"): f"{_NOISE}",
-    # R1, the r-test 12 m/s field (7 x 7 points 14 m apart, window [15, 40] s)
-    ("R1", "RootMyc1 DEL m=10"): "not isolated: +10.2 % against the 10 % target (the 1P is within 10 %, +9.7 %)",
 }
 XFAIL = {None: XFAIL_HINGE, "hinge": XFAIL_HINGE, "modal": XFAIL_MODAL}
 
@@ -382,8 +381,9 @@ def test_gravity_on_the_yaw_bearing_tilt_moment_as_in_openfast():
 @pytest.mark.slow
 def test_flexible_blade_loses_1p_flap_moment_as_in_openfast():
     """Without the tower (V8 rigid, V9 FlapDOF1), the flexible blade's relative change of the 1P flap moment
-    in shear and tilt must match OpenFAST's within 2 points (ours -8.0 %, OpenFAST -8.8 %; -2.2 % before the
-    element normal followed the blade's slope); the rigid rotor matches it within 0.2 %."""
+    in shear and tilt must match OpenFAST's within 2 points (ours -8.5 %, OpenFAST -8.8 %; -2.2 % before the
+    element normal followed the blade's slope, -8.0 % before the elastic twist); the rigid rotor matches it
+    within 0.2 %."""
     v8, v9 = _rows("V8", "modal"), _rows("V9", "modal")
     assert v8["RootMyc1 1P"].error == pytest.approx(0.0, abs=0.003)
     of = v9["RootMyc1 1P"].openfast / v8["RootMyc1 1P"].openfast - 1.0
@@ -456,7 +456,7 @@ def test_tower_potential_flow_scales_with_aerodyns_tower_wind():
     """The tower's potential flow alone (V1 - V8, rigid rotor): AeroDyn scales it with the wind on its tower
     mesh, interpolated linearly between the deck's two tower nodes (the ground, where the power law is 0, and
     the tower top), i.e. 8.9 m/s at the bottom tip's height instead of the sheared 13.4 m/s. With the shear at
-    the height (before) ours had RootMyc1 1P +2.2 %, 3P about +28 %, and YawBrMyp +13.0 against +9.5 kN m."""
+    the height (before) ours had RootMyc1 1P +2.2 %, 3P +25.6 % (16.04 kN m in OpenFAST), and YawBrMyp +13.0 against +9.5 kN m."""
     r = _rows("V1", "modal")
     assert r["RootMyc1 1P"].error == pytest.approx(0.0, abs=0.01)
     run, ref, w = _run("V1", "modal"), V.reference(V.CASES["V1"], DATA), V.CASES["V1"].window
@@ -466,6 +466,31 @@ def test_tower_potential_flow_scales_with_aerodyns_tower_wind():
     of, ours = _mean_shift("V8", "V1", "YawBrMyp", "modal")
     assert of == pytest.approx(9.52, abs=0.01)
     assert ours == pytest.approx(of, abs=1.0)
+
+
+@pytest.mark.slow
+def test_elastic_twist_of_the_bent_blade_as_aerodyn_reads_it():
+    """AeroDyn's local pitch (Phi - Alpha of its node outputs) rises on the bent blade (V9 against the rigid
+    V8) by +0.012, +0.018, +0.021 deg at r = 25.0, 29.5, 33.9 m: the second-order twist of ElastoDyn's element
+    triad (:func:`elastodyn.elastic_twist`), which the same slopes at OpenFAST's mean Q_B1F1 give within 3 %.
+    With it the flexible blade's 1P loss (V9/V8) is -8.5 % against OpenFAST's -8.8 % (-8.0 % without), and
+    the same without tilt (V11/V10) -4.2 % against -4.5 % (-3.6 % without)."""
+    from wind_turbine_env import elastodyn as ed
+    rigid, bent = (V.read_csv(DATA / c / f"{c}_nodes.csv.gz") for c in ("V8", "V9"))
+    spn = _ad_spans() + 1.75
+    ep = ed.load_elastodyn()
+    pitch = np.radians(V.CASES["V9"].pitch_deg)
+    q = bent["Q_B1F1"].mean()
+    for j in (12, 14, 16):
+        d = [(c[f"AB1N{j:03d}Phi"] - c[f"AB1N{j:03d}Alpha"]).mean() for c in (rigid, bent)]
+        sx, sy = (q * np.interp(spn[j - 1], ep.blade_r, ep.dphi[0, c]) for c in (0, 1))
+        ours = np.degrees(ed.elastic_twist(sx, sy, np.sin(2 * pitch), np.cos(2 * pitch)))
+        assert ours == pytest.approx(d[1] - d[0], rel=0.03), j
+    r = {c: _rows(c, "modal")["RootMyc1 1P"] for c in ("V8", "V9", "V10", "V11")}
+    for a, b in (("V8", "V9"), ("V10", "V11")):
+        of = r[b].openfast / r[a].openfast - 1.0
+        ours = r[b].ours / r[a].ours - 1.0
+        assert ours == pytest.approx(of, abs=0.005), (a, b)
 
 
 def _ad_spans() -> np.ndarray:

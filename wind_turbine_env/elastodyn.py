@@ -610,6 +610,17 @@ def _blade_axes(tilt, psi):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+def elastic_twist(sx, sy, sin2b, cos2b):
+    """Elastic twist [rad] that AeroDyn adds to the local pitch of a bent blade element: ElastoDyn's element
+    triad (SetCoordSy: SmllRotTrans of the slopes about the local structural axes, then the structural twist
+    and pitch) holds a second-order rotation about the blade axis, which AeroDyn extracts as twist
+    (-theta(3) of EulerExtract, Calculate_MeshOrientation_NoSweepPitchTwist). sx, sy: the element's slopes
+    in the pitched blade frame (sum q TwistedSF(1:2, ..., 1)); sin2b, cos2b of twice the pitch. Independent
+    of the structural twist: ((sx^2 - sy^2) sin 2 beta - 2 sx sy cos 2 beta) / 4."""
+    return 0.25 * ((sx * sx - sy * sy) * sin2b - 2.0 * sx * sy * cos2b)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 def _mode_moments(sp, L, cb, sb, etx, ety, etz, cg, sg):
     """Inertial first moments S_in = sum m phi_L and R_in = sum m r phi_L of twisted mode L of a blade at
     pitch (cb, sb) with direction of motion e_t (phi = a i1 + b i2, i1 = c1, i2 = -e_t), and the in-plane

@@ -7,7 +7,8 @@ ElastoDyn-type structure of :mod:`wind_turbine_env.elastodyn` in place of the hi
    translation and rotation, rotor azimuth): the free wind is evaluated at the deflected node, the
    node's structural velocity in all three directions enters the relative wind, and the element's normal is
    tilted by the blade's out-of-plane slope there, as in AeroDyn (the tower's potential flow scales with
-   the wind on AeroDyn's tower mesh, linear between its nodes);
+   the wind on AeroDyn's tower mesh, linear between its nodes; the bent blade's second-order elastic twist
+   of ElastoDyn's element triad enters the local pitch);
 2. BEM node loads (normal and tangential) with the Pitt/Peters skewed-wake correction (skew angle from
    the disk-averaged relative inflow, structural motion included), projected on the modes by
    :func:`elastodyn.accelerations`;
@@ -169,6 +170,8 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
     for k in range(3):  # ---- pass 2: BEM loads
         pk = psi0 + k * THIRD
         sin_psi_s = math.cos(pk) * eu - math.sin(pk) * el
+        s2p = math.sin(2.0 * beta[k])
+        c2p = math.cos(2.0 * beta[k])
         for j in range(NACC):
             acc[k, j] = 0.0
         nroot = 0
@@ -176,9 +179,17 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
         for i in range(n):
             ri = r[i]
             vf = vwind[k, i]
+            # the bent blade's elastic twist as AeroDyn sees it (elastodyn.elastic_twist; +0.021 deg at
+            # 33.9 m in V9) enters the local pitch
+            sx = 0.0
+            sy = 0.0
+            for L in range(3):
+                sx += q[3 * k + L] * phia[L, 2, i]
+                sy += q[3 * k + L] * phia[L, 3, i]
+            dtw = ed.elastic_twist(sx, sy, s2p, c2p)
             fni, fti, res, refresh = _node_loads(geo, model.cl, model.cd, model.chord, model.dr, model.twist,
-                                                 model.airfoil, model.fixed, fn[k, i], ft[k, i], ri, beta[k], i,
-                                                 phis, derv, dphi, b, k, refresh, advance, chi0, ri / rtip,
+                                                 model.airfoil, model.fixed, fn[k, i], ft[k, i], ri, beta[k] + dtw,
+                                                 i, phis, derv, dphi, b, k, refresh, advance, chi0, ri / rtip,
                                                  sin_psi_s)
             if res > resmax:
                 resmax = res
