@@ -12,7 +12,9 @@ episodes are bit-identical (the env's Python path was made cheaper against the r
 bit-identical results, issue 10 item 5).
 
 History: recorded at e17cbc5; regenerated at the blade-slope inflow fix (modal kernel: the element normal
-tilted by the blade's out-of-plane slope, as AeroDyn), a deliberate change of results.
+tilted by the blade's out-of-plane slope, as AeroDyn), a deliberate change of results; regenerated on
+branch myp for its modal-physics fixes (the bent blade's radial normal force and elastic twist, AeroDyn's
+tower-mesh wind in the potential flow: tests/data/openfast/notes/flexible-blade-1p.md).
 Regenerate only for a deliberate change of results: ``PYTHONPATH=. python tests/test_env_reference.py``
 (and say why in the commit).
 """
