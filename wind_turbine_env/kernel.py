@@ -204,9 +204,10 @@ def _wind_vec(ctx, shear, turb, ff, twr, prm, tline, tline_ok, noise, k, i, x, y
     the tower axis and the tower radius r_t, u += W r_t^2 (yb^2 - xb^2) / (xb^2 + yb^2)^2 and
     v += W r_t^2 (-2 xb yb) / (xb^2 + yb^2)^2 (the lateral part); W is the wind at the tower axis at that
     height (source 0: mean times the shear factor of eq. 4.8, along x). ``tower_top_wind`` >= 0 (the modal
-    kernel, source 0 with the power law): W as AeroDyn has it, the wind at its tower-mesh nodes interpolated
-    linearly along the element between them (``TwrInfl_NearestLine2Element``: V_rel_tower); the decks' two
-    nodes are the ground, where the power law is 0, and the tower top: W = tower_top_wind z / tower height."""
+    kernel): W as AeroDyn has it, the wind at its tower-mesh nodes interpolated linearly along the element
+    between them (``TwrInfl_NearestLine2Element``: V_rel_tower); the decks' two nodes are the ground, where
+    InflowWind gives 0 (``IfW_FlowField``: z <= 0), and the tower top: W = V_top z / tower height, V_top =
+    ``tower_top_wind`` for source 0, the field (its direction too) at the tower top otherwise."""
     vm = ctx.v_mean
     sc = ctx.shear_code
     al = ctx.shear_exp
@@ -239,17 +240,20 @@ def _wind_vec(ctx, shear, turb, ff, twr, prm, tline, tline_ok, noise, k, i, x, y
             ex = 1.0
             ey = 0.0
         else:
-            zg = (zabs - ctx.ff_z_bottom) * ctx.ff_inv_dz
+            zq = ctx.tower_height if tower_top_wind >= 0.0 else zabs  # AeroDyn: the field at the tower top
+            zg = (zq - ctx.ff_z_bottom) * ctx.ff_inv_dz
             if tline_ok and zg >= 0.0 and int(zg) + 1 <= ctx.ff_nz - 1:
                 iz = int(zg)
                 wz = zg - iz
                 ut = (1.0 - wz) * tline[iz, 0] + wz * tline[iz + 1, 0]
                 vt = (1.0 - wz) * tline[iz, 1] + wz * tline[iz + 1, 1]
             else:
-                ut, vt, _ = _source_wind(ctx, ff, twr, prm, 0.0, 0.0, zabs)
+                ut, vt, _ = _source_wind(ctx, ff, twr, prm, 0.0, 0.0, zq)
             wt = math.sqrt(ut * ut + vt * vt)
             ex = ut / wt if wt > 0.0 else 1.0
             ey = vt / wt if wt > 0.0 else 0.0
+            if tower_top_wind >= 0.0:
+                wt *= zabs / ctx.tower_height
         xb = x * ex + y * ey
         yb = y * ex - x * ey
         d = yb * yb + xb * xb
