@@ -6,7 +6,9 @@ ElastoDyn-type structure of :mod:`wind_turbine_env.elastodyn` in place of the hi
 1. every blade node's position and velocity from the modal coordinates (twisted blade modes, tower-top
    translation and rotation, rotor azimuth): the free wind is evaluated at the deflected node, the
    node's structural velocity in all three directions enters the relative wind, and the element's normal is
-   tilted by the blade's out-of-plane slope there, as in AeroDyn;
+   tilted by the blade's out-of-plane slope there, as in AeroDyn (the tower's potential flow scales with
+   the wind on AeroDyn's tower mesh, linear between its nodes; the bent blade's second-order elastic twist
+   of ElastoDyn's element triad enters the local pitch);
 2. BEM node loads (normal and tangential) with the Pitt/Peters skewed-wake correction (skew angle from
    the disk-averaged relative inflow, structural motion included), projected on the modes by
    :func:`elastodyn.accelerations`;
@@ -32,7 +34,7 @@ from numba import njit
 
 from . import elastodyn as ed
 from .aero import FAST
-from .kernel import THIRD, TWO_PI, _actuators, _draw_noise, _hub_wind, _node_loads, _tower_line, _wind_ctx, _wind_vec
+from .kernel import SHEAR_INV_DZ, SHEAR_N, SHEAR_Z0, THIRD, TWO_PI, _actuators, _draw_noise, _hub_wind, _node_loads, _tower_line, _wind_ctx, _wind_vec
 from .layout import *  # noqa: F403
 from .layout import KState, Model, Scratch, WindArrays
 
@@ -72,6 +74,15 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
         tline_ok = _tower_line(ctx, ff, tline, min(ctx.hub_height, ctx.tower_height))
     noise = wind.noise[b]
     noise_on = _draw_noise(b, wnd, wind.seed[b], noise, wind.noise_hold, n, nstep)
+    # the wind the tower's potential flow scales with, as AeroDyn's: linear along its tower mesh between the
+    # nodes (the decks': the ground, where InflowWind gives 0, and the tower top), not the wind at the height;
+    # for a generated wind its mean and shear at the tower top (kernel._wind_vec takes a field's itself)
+    wtop = 0.0
+    if ctx.source == 0.0:
+        sh = wind.shear[b]
+        xs = (ctx.tower_height - ctx.hub_height - SHEAR_Z0) * SHEAR_INV_DZ
+        js = min(max(int(xs), 0), SHEAR_N - 2)
+        wtop = ctx.v_mean * (sh[js] + (xs - js) * (sh[js + 1] - sh[js]))
     # tower-top translation, rotation and their rates
     top = ed.SP_TOP
     xt = sp[top] * q[9] + sp[top + 2] * q[10]
@@ -124,7 +135,7 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
             xdw = px + ux + xt + tx  # downwind of the tower axis
             # free wind (u, v, w) at the node's inertial position, then in the nacelle frame
             vf, vlat, vvert = _wind_vec(ctx, wind.shear[b], wind.turb[b], ff, twr, prm, tline, tline_ok, noise, k, i,
-                                        xdw * cyw - y * syw, xdw * syw + y * cyw, z, noise_on)
+                                        xdw * cyw - y * syw, xdw * syw + y * cyw, z, noise_on, wtop)
             wxn = vf * cyw + vlat * syw
             wyn = vlat * cyw - vf * syw
             # into the tower-top frame p that the rotor geometry is fixed to: w_p = w - theta x w
@@ -163,6 +174,8 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
     for k in range(3):  # ---- pass 2: BEM loads
         pk = psi0 + k * THIRD
         sin_psi_s = math.cos(pk) * eu - math.sin(pk) * el
+        s2p = math.sin(2.0 * beta[k])
+        c2p = math.cos(2.0 * beta[k])
         for j in range(NACC):
             acc[k, j] = 0.0
         nroot = 0
@@ -170,9 +183,17 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
         for i in range(n):
             ri = r[i]
             vf = vwind[k, i]
+            # the bent blade's elastic twist as AeroDyn sees it (elastodyn.elastic_twist; +0.021 deg at
+            # 33.9 m in V9) enters the local pitch
+            sx = 0.0
+            sy = 0.0
+            for L in range(3):
+                sx += q[3 * k + L] * phia[L, 2, i]
+                sy += q[3 * k + L] * phia[L, 3, i]
+            dtw = ed.elastic_twist(sx, sy, s2p, c2p)
             fni, fti, res, refresh = _node_loads(geo, model.cl, model.cd, model.chord, model.dr, model.twist,
-                                                 model.airfoil, model.fixed, fn[k, i], ft[k, i], ri, beta[k], i,
-                                                 phis, derv, dphi, b, k, refresh, advance, chi0, ri / rtip,
+                                                 model.airfoil, model.fixed, fn[k, i], ft[k, i], ri, beta[k] + dtw,
+                                                 i, phis, derv, dphi, b, k, refresh, advance, chi0, ri / rtip,
                                                  sin_psi_s)
             if res > resmax:
                 resmax = res
