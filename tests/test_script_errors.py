@@ -18,6 +18,11 @@ ROOT = Path(__file__).resolve().parents[1]
                  marks=pytest.mark.slow),
     pytest.param("bench/bench_env.py", ["--num-envs", "0"], "bench_env.py: error: --num-envs = 0 must be >= 1",
                  marks=pytest.mark.slow),
+    pytest.param("bench/bench_simulator.py", ["--threads", "1", "-1"],
+                 "bench_simulator.py: error: --threads = -1 is outside the allowed range [0, 256] (0: automatic)",
+                 marks=pytest.mark.slow),
+    pytest.param("bench/bench_simulator.py", ["--repeat", "0"], "bench_simulator.py: error: --repeat = 0 must be >= 1",
+                 marks=pytest.mark.slow),
     ("scripts/plot_rc_design.py", ["--out", "{file}/rc.png"], "plot_rc_design.py: error: --out '{file}/rc.png' "
                                                                "cannot be created: '{file}' is a file"),
     pytest.param("scripts/ipc_tradeoff.py", ["--seeds", "0", "0"],

@@ -196,12 +196,14 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
     return resmax, chi0
 
 
-@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
-def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch):
-    """Advance every turbine by ``n_sub`` physics steps with the commands held (``n_sub = 0``: evaluate at the
-    frozen state), the aerodynamics every ``geo[G_aero_steps]`` of them. ``modal`` = (sp, phia, fn (B, 3, n),
-    ft (B, 3, n), work (B, WORK_SIZE), tmp (B, 75), loads (B, NLC)); the other groups as
-    :func:`wind_turbine_env.kernel.advance` (state.x (B, 30))."""
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, nogil=True)
+def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch, b0, b1):
+    """Advance turbines ``b0 .. b1 - 1`` of the batch by ``n_sub`` physics steps with the commands held
+    (``n_sub = 0``: evaluate at the frozen state), the aerodynamics every ``geo[G_aero_steps]`` of them.
+    ``modal`` = (sp, phia, fn (B, 3, n), ft (B, 3, n), work (B, WORK_SIZE), tmp (B, 75), loads (B, NLC)); the
+    other groups as :func:`wind_turbine_env.kernel.advance` (state.x (B, 30)). A turbine reads and writes
+    only its own rows (the wind fields are read only), and the GIL is released: threads advancing disjoint
+    row ranges of one batch at once give the serial call's results bit for bit (``SimConfig.threads``)."""
     model = Model(*model)
     wind = WindArrays(*wind)
     state = KState(*state)
@@ -222,8 +224,7 @@ def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch):
     hc = mc // 2
     hdt = 0.5 * dt
     tau = mc * hdt
-    nb = x.shape[0]
-    for b in range(nb):
+    for b in range(b0, b1):
         xb = x[b]
         q = xb[:NQ]
         v = xb[NQ:]

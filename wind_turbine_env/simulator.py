@@ -9,6 +9,9 @@ loop), and returns the measured signals at the end of the period, shape ``(B, le
 from __future__ import annotations
 
 import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -42,6 +45,13 @@ STRUCTURES = tuple(YAW_LOAD_CHANNEL)
 #: thesis-acceptance lifted-rc yaw DEL by -0.55 % against 1 ms (target 0.3 %; bench/bench_aero_dt.py, README)
 DEFAULT_AERO_DT = {"hinge": 0.001, "modal": 0.001}
 _STATE_FIELDS = KState._fields
+#: the largest ``SimConfig.threads``
+MAX_THREADS = 256
+#: turbines per thread below which ``SimConfig(threads=None)`` adds no thread (bench/bench_simulator.py
+#: --threads, README)
+MIN_TURBINES_PER_THREAD = 8
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+_POOLS_LOCK = threading.Lock()
 # the hinge model's structural blocks: positions, velocities (x) and generalised forces (u)
 _POS = slice(X_blade_defl1, X_tower_defl + 1)
 _VEL = slice(X_blade_vel1, X_tower_vel + 1)
@@ -107,7 +117,10 @@ class SimConfig:
     at ``dt``. ``None``: :data:`DEFAULT_AERO_DT` of the structure (``aero_dt = dt`` is the thesis's 1 ms
     set-up); :attr:`aero_steps` is the count of physics steps per update. ``bem_extrapolate``: the BEM
     warm start of each node extrapolated from its last two inflow angles (default ``False``: the last one,
-    which the OpenFAST validation was measured with); the residual tolerance ``bem_tol`` is the same."""
+    which the OpenFAST validation was measured with); the residual tolerance ``bem_tol`` is the same.
+    ``threads``: how many threads step the batch of the modal structure (contiguous slices of turbines, the
+    results bit for bit those of one thread); ``None`` picks :func:`batch_threads` of the batch, 1 is
+    serial; the hinge model always runs serial."""
 
     dt: float = 0.001
     control_dt: float = 0.025
@@ -122,8 +135,13 @@ class SimConfig:
     gravity: float = 9.80665
     aero_dt: float | None = None
     bem_extrapolate: bool = False
+    threads: int | None = None
 
     def __post_init__(self) -> None:
+        if self.threads is not None and not (isinstance(self.threads, int) and not isinstance(self.threads, bool)
+                                             and 1 <= self.threads <= MAX_THREADS):
+            raise ValueError(f"threads = {self.threads!r} must be a whole number in [1, {MAX_THREADS}] or None "
+                             "(automatic)")
         if self.aero not in AERO_MODELS:
             raise ValueError(f"unknown aero model {self.aero!r}; valid: {list(AERO_MODELS)}")
         if self.structure not in STRUCTURES:
@@ -216,6 +234,51 @@ class SimState:
     def kernel(self) -> KState:
         """The arrays as the kernel's :class:`~wind_turbine_env.layout.KState` group (views, no copy)."""
         return KState(*(getattr(self, f) for f in _STATE_FIELDS))
+
+
+def batch_threads(batch: int, threads: int | None = None) -> int:
+    """Threads that step a batch of ``batch`` turbines: ``threads`` (at most one per turbine) or, for
+    ``None``, one per :data:`MIN_TURBINES_PER_THREAD` turbines, at most the cores this process may use."""
+    if threads is None:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        threads = min(cores, batch // MIN_TURBINES_PER_THREAD)
+    return max(1, min(threads, batch))
+
+
+def _slices(batch: int, threads: int) -> tuple[tuple[int, int], ...]:
+    """``threads`` contiguous row ranges (b0, b1) covering the batch, their sizes differing by at most one."""
+    edges = [batch * i // threads for i in range(threads + 1)]
+    return tuple(zip(edges[:-1], edges[1:]))
+
+
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """The process's thread pool of ``workers`` threads (created once, shared by every simulator)."""
+    with _POOLS_LOCK:
+        if workers not in _POOLS:
+            _POOLS[workers] = ThreadPoolExecutor(workers, thread_name_prefix="wtw-batch")
+        return _POOLS[workers]
+
+
+def _run_slices(kernel, args: tuple, slices: tuple[tuple[int, int], ...]) -> None:
+    """``kernel(*args, b0, b1)`` for every row range at once: the first in this thread, the others in the
+    pool (the kernel releases the GIL); returns when all are done, raising the first error."""
+    futures = [_pool(len(slices) - 1).submit(kernel, *args, b0, b1) for b0, b1 in slices[1:]]
+    try:
+        kernel(*args, *slices[0])
+    finally:
+        for f in futures:
+            f.result()
+
+
+def _forget_pools() -> None:
+    """In a forked child the parent's pool threads do not exist: start with no pool (and a fresh lock)."""
+    global _POOLS_LOCK
+    _POOLS.clear()
+    _POOLS_LOCK = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pools)
 
 
 def structural_matrices(p: TurbineParams, dofs: DOFs):
@@ -335,6 +398,9 @@ class Simulator:
             self.state_names = MODAL_STATE_NAMES
         else:
             self.state_names = STATE_NAMES
+        #: threads stepping the batch (:func:`batch_threads`; the hinge kernel is serial)
+        self.threads = batch_threads(nb, config.threads) if self.modal else 1
+        self._slices = _slices(nb, self.threads)
         self._scratch = Scratch(out=np.zeros((nb, OUTPUT.size)), status=np.zeros(nb, np.int64),
                                 acc=np.zeros((nb, 3, ACC.size)), u=np.zeros((nb, INPUT.size)),
                                 xn=np.zeros(STATE.size), node_wind=np.zeros((nb, 3, self.n_nodes)))
@@ -542,9 +608,12 @@ class Simulator:
         """The one call of the kernel: ``n_sub`` physics steps (0: evaluate at the frozen state). The groups
         go in as plain tuples (typed faster by numba's dispatcher than namedtuples)."""
         if self.modal:
-            MK.advance_modal(n_sub, self._model_t, self._modal_t, self._wind_t if wind is None else tuple(wind),
-                             tuple(state.kernel()), pitch_ref, torque_ref,
-                             self._scratch_t if scratch is None else tuple(scratch))
+            args = (n_sub, self._model_t, self._modal_t, self._wind_t if wind is None else tuple(wind),
+                    tuple(state.kernel()), pitch_ref, torque_ref, self._scratch_t if scratch is None else tuple(scratch))
+            if self.threads > 1 and wind is None and scratch is None and state.batch == self.batch:
+                _run_slices(MK.advance_modal, args, self._slices)
+            else:
+                MK.advance_modal(*args, 0, state.batch)
             return
         K.advance(n_sub, self._model_t, self._wind_t if wind is None else tuple(wind), tuple(state.kernel()),
                   pitch_ref, torque_ref, self._scratch_t if scratch is None else tuple(scratch))
