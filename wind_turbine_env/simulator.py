@@ -8,6 +8,7 @@ loop), and returns the measured signals at the end of the period, shape ``(B, le
 """
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import threading
@@ -50,6 +51,8 @@ MAX_THREADS = 256
 #: turbines per thread below which ``SimConfig(threads=None)`` adds no thread (bench/bench_simulator.py
 #: --threads, README)
 MIN_TURBINES_PER_THREAD = 8
+#: turbines per chunk of the batch that a thread takes at a time
+CHUNK_TURBINES = 1
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 _POOLS_LOCK = threading.Lock()
 # the hinge model's structural blocks: positions, velocities (x) and generalised forces (u)
@@ -245,9 +248,9 @@ def batch_threads(batch: int, threads: int | None = None) -> int:
     return max(1, min(threads, batch))
 
 
-def _slices(batch: int, threads: int) -> tuple[tuple[int, int], ...]:
-    """``threads`` contiguous row ranges (b0, b1) covering the batch, their sizes differing by at most one."""
-    edges = [batch * i // threads for i in range(threads + 1)]
+def _slices(batch: int, n: int) -> tuple[tuple[int, int], ...]:
+    """``n`` contiguous row ranges (b0, b1) covering the batch, their sizes differing by at most one."""
+    edges = [batch * i // n for i in range(n + 1)]
     return tuple(zip(edges[:-1], edges[1:]))
 
 
@@ -259,15 +262,40 @@ def _pool(workers: int) -> ThreadPoolExecutor:
         return _POOLS[workers]
 
 
-def _run_slices(kernel, args: tuple, slices: tuple[tuple[int, int], ...]) -> None:
-    """``kernel(*args, b0, b1)`` for every row range at once: the first in this thread, the others in the
-    pool (the kernel releases the GIL); returns when all are done, raising the first error."""
-    futures = [_pool(len(slices) - 1).submit(kernel, *args, b0, b1) for b0, b1 in slices[1:]]
-    try:
-        kernel(*args, *slices[0])
-    finally:
-        for f in futures:
-            f.result()
+def _run_chunks(kernel, args: tuple, chunks: tuple[tuple[int, int], ...], workers: int) -> None:
+    """``kernel(*args, b0, b1)`` for every row range (b0, b1) of ``chunks``, taken in turn by this thread and
+    ``workers`` pool threads (the kernel releases the GIL): a thread that the loaded machine delays leaves
+    its chunks to the others. Returns when every chunk is done, raising the first error."""
+    n = len(chunks)
+    taken = itertools.count()  # next() is atomic under the GIL
+    left = [n]
+    errors: list[BaseException] = []
+    lock = threading.Lock()
+    done = threading.Event()
+
+    def work() -> None:
+        finished = 0
+        try:
+            i = next(taken)
+            while i < n:
+                kernel(*args, *chunks[i])
+                finished += 1
+                i = next(taken)
+        except BaseException as e:  # noqa: BLE001 - handed to the calling thread
+            errors.append(e)
+            done.set()
+        with lock:
+            left[0] -= finished
+            if left[0] == 0:
+                done.set()
+
+    pool = _pool(workers)
+    for _ in range(workers):
+        pool.submit(work)
+    work()
+    done.wait()
+    if errors:
+        raise errors[0]
 
 
 def _forget_pools() -> None:
@@ -400,7 +428,7 @@ class Simulator:
             self.state_names = STATE_NAMES
         #: threads stepping the batch (:func:`batch_threads`; the hinge kernel is serial)
         self.threads = batch_threads(nb, config.threads) if self.modal else 1
-        self._slices = _slices(nb, self.threads)
+        self._chunks = _slices(nb, nb // max(1, min(nb, CHUNK_TURBINES)))
         self._scratch = Scratch(out=np.zeros((nb, OUTPUT.size)), status=np.zeros(nb, np.int64),
                                 acc=np.zeros((nb, 3, ACC.size)), u=np.zeros((nb, INPUT.size)),
                                 xn=np.zeros(STATE.size), node_wind=np.zeros((nb, 3, self.n_nodes)))
@@ -611,7 +639,7 @@ class Simulator:
             args = (n_sub, self._model_t, self._modal_t, self._wind_t if wind is None else tuple(wind),
                     tuple(state.kernel()), pitch_ref, torque_ref, self._scratch_t if scratch is None else tuple(scratch))
             if self.threads > 1 and wind is None and scratch is None and state.batch == self.batch:
-                _run_slices(MK.advance_modal, args, self._slices)
+                _run_chunks(MK.advance_modal, args, self._chunks, self.threads - 1)
             else:
                 MK.advance_modal(*args, 0, state.batch)
             return
