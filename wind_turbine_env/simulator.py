@@ -121,7 +121,7 @@ class SimConfig:
     set-up); :attr:`aero_steps` is the count of physics steps per update. ``bem_extrapolate``: the BEM
     warm start of each node extrapolated from its last two inflow angles (default ``False``: the last one,
     which the OpenFAST validation was measured with); the residual tolerance ``bem_tol`` is the same.
-    ``threads``: how many threads step the batch of the modal structure (contiguous slices of turbines, the
+    ``threads``: how many threads step the batch of the modal structure (one turbine at a time each, the
     results bit for bit those of one thread); ``None`` picks :func:`batch_threads` of the batch, 1 is
     serial; the hinge model always runs serial."""
 
