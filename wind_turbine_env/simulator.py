@@ -122,8 +122,9 @@ class SimConfig:
     warm start of each node extrapolated from its last two inflow angles (default ``False``: the last one,
     which the OpenFAST validation was measured with); the residual tolerance ``bem_tol`` is the same.
     ``threads``: how many threads step the batch of the modal structure (one turbine at a time each, the
-    results bit for bit those of one thread); ``None`` picks :func:`batch_threads` of the batch, 1 is
-    serial; the hinge model always runs serial."""
+    results bit for bit those of one thread); ``None`` picks :func:`batch_threads` of the batch. Default 1
+    (serial): on the shared 2-core machine two threads did not shorten the wall time (README); the hinge
+    model always runs serial."""
 
     dt: float = 0.001
     control_dt: float = 0.025
@@ -138,7 +139,7 @@ class SimConfig:
     gravity: float = 9.80665
     aero_dt: float | None = None
     bem_extrapolate: bool = False
-    threads: int | None = None
+    threads: int | None = 1
 
     def __post_init__(self) -> None:
         if self.threads is not None and not (isinstance(self.threads, int) and not isinstance(self.threads, bool)
