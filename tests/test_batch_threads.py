@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from wind_turbine_env import SimConfig, Simulator, WindConfig, load_turbine, trim
+from wind_turbine_env import simulator
 from wind_turbine_env.simulator import MAX_THREADS, MIN_TURBINES_PER_THREAD, batch_threads
 from wind_turbine_env.wind.realization import realize
 
@@ -34,6 +35,7 @@ def _record(p, op, winds, threads, steps=40):
     turbine and period."""
     sim = Simulator(p, SimConfig(threads=threads), winds)
     nb = sim.batch
+    assert len(sim._chunks) == -(-nb // simulator.CHUNK_TURBINES)
     st = sim.new_state(rotor_speed=op.rotor_speed, pitch=op.pitch, gen_torque=op.gen_torque,
                        blade_defl=op.blade_defl, tower_defl=op.tower_defl, azimuth=np.linspace(0.0, 2.0, nb))
     rng = np.random.default_rng(3)
@@ -43,11 +45,13 @@ def _record(p, op, winds, threads, steps=40):
     return sim.threads, np.array(rec), st, ev
 
 
-def test_threads_equal_serial_bit_for_bit(p, op, winds):
+@pytest.mark.parametrize("chunk", [1, 2])  # one turbine per chunk; uneven chunks (1, 2, 2)
+def test_threads_equal_serial_bit_for_bit(p, op, winds, chunk, monkeypatch):
+    monkeypatch.setattr(simulator, "CHUNK_TURBINES", chunk)
     n1, ref, st1, ev1 = _record(p, op, winds, 1)
     assert n1 == 1
     assert np.ptp(ref[-1, :, 0]) == 0.0 and np.ptp(ref[-1, :, 5]) > 0.0  # same time, different turbines
-    for threads in (2, 3, 5, 7):  # uneven slices, one turbine per thread, more threads than turbines
+    for threads in (2, 3, 5, 7):  # more threads than chunks, one per turbine, more than turbines
         n, rec, st, ev = _record(p, op, winds, threads)
         assert n == min(threads, len(winds))
         np.testing.assert_array_equal(rec, ref)

@@ -51,8 +51,10 @@ MAX_THREADS = 256
 #: turbines per thread below which ``SimConfig(threads=None)`` adds no thread (bench/bench_simulator.py
 #: --threads, README)
 MIN_TURBINES_PER_THREAD = 8
-#: turbines per chunk of the batch that a thread takes at a time
-CHUNK_TURBINES = 1
+#: turbines per chunk of the batch that a thread takes at a time: chunks of 1 to 8 turbines were level
+#: within the noise of the loaded machine; a few turbines per chunk keep the threads off each other's cache
+#: lines (the per-turbine scalars: step, time, torque) but for the chunk edges
+CHUNK_TURBINES = 4
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 _POOLS_LOCK = threading.Lock()
 # the hinge model's structural blocks: positions, velocities (x) and generalised forces (u)
@@ -429,7 +431,7 @@ class Simulator:
             self.state_names = STATE_NAMES
         #: threads stepping the batch (:func:`batch_threads`; the hinge kernel is serial)
         self.threads = batch_threads(nb, config.threads) if self.modal else 1
-        self._chunks = _slices(nb, nb // max(1, min(nb, CHUNK_TURBINES)))
+        self._chunks = _slices(nb, -(-nb // CHUNK_TURBINES))  # chunks of at most CHUNK_TURBINES turbines
         self._scratch = Scratch(out=np.zeros((nb, OUTPUT.size)), status=np.zeros(nb, np.int64),
                                 acc=np.zeros((nb, 3, ACC.size)), u=np.zeros((nb, INPUT.size)),
                                 xn=np.zeros(STATE.size), node_wind=np.zeros((nb, 3, self.n_nodes)))
