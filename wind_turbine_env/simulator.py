@@ -48,8 +48,9 @@ DEFAULT_AERO_DT = {"hinge": 0.001, "modal": 0.001}
 _STATE_FIELDS = KState._fields
 #: the largest ``SimConfig.threads``
 MAX_THREADS = 256
-#: turbines per thread below which ``SimConfig(threads=None)`` adds no thread (bench/bench_simulator.py
-#: --threads, README)
+#: turbines per thread below which ``SimConfig(threads=None)`` adds no thread: not measured (no free core on
+#: the shared machine, README); 8 gives each thread two chunks, so a delayed thread's share can move (the
+#: ~4 us dispatch of a chunk is 0.3 % of its ~1.2 ms: 4 turbines of ~0.3 ms CPU per control period)
 MIN_TURBINES_PER_THREAD = 8
 #: turbines per chunk of the batch that a thread takes at a time: chunks of 1 to 8 turbines were level
 #: within the noise of the loaded machine; a few turbines per chunk keep the threads off each other's cache
