@@ -89,7 +89,7 @@ def test_threads_work_in_a_forked_child(p, op, winds):
 
 
 def test_automatic_threads():
-    assert SimConfig().threads == 1  # serial by default: no wall-time gain measured on the shared machine
+    assert SimConfig().threads == 1  # serial by default: no wall-time gain on the loaded shared machine
     assert batch_threads(1) == 1
     assert batch_threads(MIN_TURBINES_PER_THREAD - 1) == 1
     assert batch_threads(64) == max(1, min(len(__import__("os").sched_getaffinity(0)), 64 // MIN_TURBINES_PER_THREAD))

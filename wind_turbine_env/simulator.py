@@ -48,9 +48,9 @@ DEFAULT_AERO_DT = {"hinge": 0.001, "modal": 0.001}
 _STATE_FIELDS = KState._fields
 #: the largest ``SimConfig.threads``
 MAX_THREADS = 256
-#: turbines per thread below which ``SimConfig(threads=None)`` adds no thread: not measured (no free core on
-#: the shared machine, README); 8 gives each thread two chunks, so a delayed thread's share can move (the
-#: ~4 us dispatch of a chunk is 0.3 % of its ~1.2 ms: 4 turbines of ~0.3 ms CPU per control period)
+#: turbines per thread below which ``SimConfig(threads=None)`` adds no thread: 16 turbines in two threads
+#: ran 1.70x faster with a free core (README), fewer were not measured; 8 gives each thread two chunks, so a
+#: delayed thread's share can move (the ~4 us dispatch of a chunk is 0.3 % of its ~1.2 ms CPU)
 MIN_TURBINES_PER_THREAD = 8
 #: turbines per chunk of the batch that a thread takes at a time: chunks of 1 to 8 turbines were level
 #: within the noise of the loaded machine; a few turbines per chunk keep the threads off each other's cache
@@ -126,8 +126,8 @@ class SimConfig:
     which the OpenFAST validation was measured with); the residual tolerance ``bem_tol`` is the same.
     ``threads``: how many threads step the batch of the modal structure (one turbine at a time each, the
     results bit for bit those of one thread); ``None`` picks :func:`batch_threads` of the batch. Default 1
-    (serial): on the shared 2-core machine two threads did not shorten the wall time (README); the hinge
-    model always runs serial."""
+    (serial): two threads step a batch 1.7x faster with a free core but 0.8-1.0x on the loaded shared
+    machine (README); the hinge model always runs serial."""
 
     dt: float = 0.001
     control_dt: float = 0.025
