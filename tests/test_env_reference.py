@@ -5,9 +5,12 @@ observation, sensor and pitch faults and a grid loss (supervisor shutdown); a ve
 and an overspeed termination.
 
 Strings, integers, flags and types must be equal; floating-point values equal to 1e-11 of each array's
-largest magnitude, not bit for bit: the machine code numba compiles in a process and the code it loads
+largest magnitude (float32 arrays, the observations, also to one float32 spacing of each value: two
+float64 values that differ by round-off can round to neighbouring float32 values, as one observation of
+the default case does between a cold and a warm cache), not bit for bit: the machine code numba compiles in a process and the code it loads
 from its cache differ in the last bits (measured 2026-12-18: 69 of 7600 observed values of a 400-step
-episode, at most 9.4e-14 relative), so a cold-cache run differs from a warm one; within either the
+episode, at most 9.4e-14 relative; on the final physics of 2026-12-18 up to 6e-12 of an array's largest
+magnitude over 100 steps), so a cold-cache run differs from a warm one; within either the
 episodes are bit-identical (the env's Python path was made cheaper against the reference of e17cbc5 with
 bit-identical results, issue 10 item 5).
 
@@ -143,7 +146,10 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
     if not np.array_equal(fa, fb) or not np.array_equal(a[~fa], b[~fb], equal_nan=True):
         return False
     scale = float(np.max(np.abs(b[fb]), initial=0.0))
-    return bool(np.all(np.abs(a[fa] - b[fb]) <= RTOL * scale))
+    tol = RTOL * scale
+    if b.dtype == np.float32:  # one float32 spacing of each value (module docstring)
+        tol = tol + np.spacing(np.abs(b[fb])).astype(np.float64)
+    return bool(np.all(np.abs(a[fa].astype(np.float64) - b[fb].astype(np.float64)) <= tol))
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -168,3 +174,13 @@ def test_reference_cases_reach_what_they_cover(reference):
 if __name__ == "__main__":
     np.savez_compressed(DATA, **record())
     print(f"wrote {DATA}")
+
+
+def test_comparison_allows_round_off_only():
+    """The comparison itself: one float32 spacing passes, two fail; float64 to 1e-11 of the scale."""
+    b32 = np.array([1.0, 0.5, -3.0], np.float32)
+    one = np.nextafter(b32, np.float32(np.inf))
+    two = np.nextafter(one, np.float32(np.inf))
+    assert _same(one, b32) and not _same(two, b32)
+    b64 = np.array([1.0, -2.0, 4.0])
+    assert _same(b64 + 0.5 * RTOL * 4.0, b64) and not _same(b64 + 2.0 * RTOL * 4.0, b64)
