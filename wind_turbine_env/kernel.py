@@ -192,6 +192,19 @@ def _tower_line(ctx, ff, tline, z_top):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def shear_factor(shear, z):
+    """V_S / V_M at height ``z`` [m from the hub], linear in the :func:`shear_table` ``shear`` (clamped at
+    its ends)."""
+    xs = (z - SHEAR_Z0) * SHEAR_INV_DZ
+    js = int(xs)
+    if js < 0:
+        js = 0
+    elif js > SHEAR_N - 2:
+        js = SHEAR_N - 2
+    return shear[js] + (xs - js) * (shear[js + 1] - shear[js])
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def _wind_vec(ctx, shear, turb, ff, twr, prm, tline, tline_ok, noise, k, i, x, y, z, noise_on, tower_top_wind=-1.0):
     """Free wind (u, v, w) [m/s, inertial frame] at the point x [m downwind of the tower axis], y [m, +left],
     z [m from the hub]; ``ctx`` from :func:`_wind_ctx`.
@@ -218,14 +231,7 @@ def _wind_vec(ctx, shear, turb, ff, twr, prm, tline, tline_ok, noise, k, i, x, y
     if src == 0.0:
         v = vm
         if sc != 0.0:  # power law eq. 4.4 or Taylor form eq. 4.6, tabulated in z (see shear_table)
-            xs = (z - SHEAR_Z0) * SHEAR_INV_DZ
-            js = int(xs)
-            if js < 0:
-                js = 0
-            elif js > SHEAR_N - 2:
-                js = SHEAR_N - 2
-            ws = xs - js
-            v = vm * (shear[js] + ws * (shear[js + 1] - shear[js]))
+            v = vm * shear_factor(shear, z)
     else:
         v, vv, ww = _source_wind(ctx, ff, twr, prm, x, y, z + h)
     if ctx.shadow and z < 0.0 and z + h < ctx.tower_height:  # tower potential flow, lower half

@@ -34,7 +34,7 @@ from numba import njit
 
 from . import elastodyn as ed
 from .aero import FAST
-from .kernel import SHEAR_INV_DZ, SHEAR_N, SHEAR_Z0, THIRD, TWO_PI, _actuators, _draw_noise, _hub_wind, _node_loads, _tower_line, _wind_ctx, _wind_vec
+from .kernel import THIRD, TWO_PI, _actuators, _draw_noise, _hub_wind, _node_loads, _tower_line, _wind_ctx, _wind_vec, shear_factor
 from .layout import *  # noqa: F403
 from .layout import KState, Model, Scratch, WindArrays
 
@@ -77,12 +77,7 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
     # the wind the tower's potential flow scales with, as AeroDyn's: linear along its tower mesh between the
     # nodes (the decks': the ground, where InflowWind gives 0, and the tower top), not the wind at the height;
     # for a generated wind its mean and shear at the tower top (kernel._wind_vec takes a field's itself)
-    wtop = 0.0
-    if ctx.source == 0.0:
-        sh = wind.shear[b]
-        xs = (ctx.tower_height - ctx.hub_height - SHEAR_Z0) * SHEAR_INV_DZ
-        js = min(max(int(xs), 0), SHEAR_N - 2)
-        wtop = ctx.v_mean * (sh[js] + (xs - js) * (sh[js + 1] - sh[js]))
+    wtop = ctx.v_mean * shear_factor(wind.shear[b], ctx.tower_height - ctx.hub_height) if ctx.source == 0.0 else 0.0
     # tower-top translation, rotation and their rates
     top = ed.SP_TOP
     xt = sp[top] * q[9] + sp[top + 2] * q[10]
