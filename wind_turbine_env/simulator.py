@@ -8,7 +8,6 @@ loop), and returns the measured signals at the end of the period, shape ``(B, le
 """
 from __future__ import annotations
 
-import itertools
 import math
 import os
 import threading
@@ -266,40 +265,13 @@ def _pool(workers: int) -> ThreadPoolExecutor:
         return _POOLS[workers]
 
 
-def _run_chunks(kernel, args: tuple, chunks: tuple[tuple[int, int], ...], workers: int) -> None:
-    """``kernel(*args, b0, b1)`` for every row range (b0, b1) of ``chunks``, taken in turn by this thread and
-    ``workers`` pool threads (the kernel releases the GIL): a thread that the loaded machine delays leaves
-    its chunks to the others. Returns when every chunk is done, raising the first error."""
-    n = len(chunks)
-    taken = itertools.count()  # next() is atomic under the GIL
-    left = [n]
-    errors: list[BaseException] = []
-    lock = threading.Lock()
-    done = threading.Event()
-
-    def work() -> None:
-        finished = 0
-        try:
-            i = next(taken)
-            while i < n:
-                kernel(*args, *chunks[i])
-                finished += 1
-                i = next(taken)
-        except BaseException as e:  # noqa: BLE001 - handed to the calling thread
-            errors.append(e)
-            done.set()
-        with lock:
-            left[0] -= finished
-            if left[0] == 0:
-                done.set()
-
-    pool = _pool(workers)
-    for _ in range(workers):
-        pool.submit(work)
-    work()
-    done.wait()
-    if errors:
-        raise errors[0]
+def _run_chunks(kernel, args: tuple, chunks: tuple[tuple[int, int], ...], threads: int) -> None:
+    """``kernel(*args, b0, b1)`` for every row range (b0, b1) of ``chunks`` on the process's pool of ``threads``
+    threads (the kernel releases the GIL). The pool's threads take the chunks in turn, so a thread that the
+    loaded machine delays leaves its chunks to the others. Returns when every chunk is done, raising the first
+    error."""
+    for _ in _pool(threads).map(lambda c: kernel(*args, *c), chunks):
+        pass
 
 
 def _forget_pools() -> None:
@@ -643,7 +615,7 @@ class Simulator:
             args = (n_sub, self._model_t, self._modal_t, self._wind_t if wind is None else tuple(wind),
                     tuple(state.kernel()), pitch_ref, torque_ref, self._scratch_t if scratch is None else tuple(scratch))
             if self.threads > 1 and wind is None and scratch is None and state.batch == self.batch:
-                _run_chunks(MK.advance_modal, args, self._chunks, self.threads - 1)
+                _run_chunks(MK.advance_modal, args, self._chunks, self.threads)
             else:
                 MK.advance_modal(*args, 0, state.batch)
             return
