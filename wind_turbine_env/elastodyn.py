@@ -477,9 +477,11 @@ SP_JROT, SP_MROT, SP_MNAC, SP_XNAC, SP_ZNAC, SP_PHITIP, SP_AXTIP = 216, 217, 218
 SP_MT1, SP_MTH, SP_TWRM, SP_TWRM1, SP_TWRH, SP_JGEN, SP_JHUB = 236, 238, 240, 241, 242, 243, 244
 SP_MT1S, SP_MTHS, SP_IO, SP_MABOVE, SP_RN, SP_G2 = 245, 247, 249, 258, 259, 262
 # scratch of the equations of motion: coupling C_k (3 x 18), Schur matrix (36), right-hand side (6), platform
-# forces (6), blade forces (9), S_in of one blade (9), MBI F_k (9)
-W_S, W_R, W_F, W_B, W_SI, W_Z = 54, 90, 96, 102, 111, 120
-WORK_SIZE = 129
+# forces (6), blade forces (9), S_in of one blade (9), MBI F_k (9), the node loads' projections (3 x NPROJ,
+# :func:`project_node_loads`)
+NPROJ = 22
+W_S, W_R, W_F, W_B, W_SI, W_Z, W_P = 54, 90, 96, 102, 111, 120, 129
+WORK_SIZE = W_P + 3 * NPROJ
 
 
 def aero_shapes(p: ElastoDynParams, r_aero: np.ndarray) -> np.ndarray:
@@ -668,6 +670,86 @@ def blade_coupling(sp, psi, beta, c, w0, wsi):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy")
+def project_node_loads(phia, r_aero, fn, ft, work):
+    """The node forces' sums that :func:`accelerations_projected` needs, per blade k into
+    ``work[W_P + NPROJ k:]``: sum fn phi'_L (x, y; the bent blade's radial part), sum fn phi_L, sum ft phi_L
+    (x, y), sum fn, sum ft, sum fn r, sum ft r. They change only with the loads, so a multi-rate kernel forms
+    them once per aerodynamic step instead of once per physics step (the same sums, in the same order)."""
+    n = r_aero.shape[0]
+    for k in range(3):
+        fsx0 = 0.0
+        fsx1 = 0.0
+        fsx2 = 0.0
+        fsy0 = 0.0
+        fsy1 = 0.0
+        fsy2 = 0.0
+        fnx0 = 0.0
+        fnx1 = 0.0
+        fnx2 = 0.0
+        fny0 = 0.0
+        fny1 = 0.0
+        fny2 = 0.0
+        ftx0 = 0.0
+        ftx1 = 0.0
+        ftx2 = 0.0
+        fty0 = 0.0
+        fty1 = 0.0
+        fty2 = 0.0
+        sn = 0.0
+        st = 0.0
+        srn = 0.0
+        srt = 0.0
+        for i in range(n):
+            f1 = fn[k, i]
+            f2 = ft[k, i]
+            fsx0 += f1 * phia[0, 2, i]
+            fsy0 += f1 * phia[0, 3, i]
+            fsx1 += f1 * phia[1, 2, i]
+            fsy1 += f1 * phia[1, 3, i]
+            fsx2 += f1 * phia[2, 2, i]
+            fsy2 += f1 * phia[2, 3, i]
+            fnx0 += f1 * phia[0, 0, i]
+            fny0 += f1 * phia[0, 1, i]
+            fnx1 += f1 * phia[1, 0, i]
+            fny1 += f1 * phia[1, 1, i]
+            fnx2 += f1 * phia[2, 0, i]
+            fny2 += f1 * phia[2, 1, i]
+            ftx0 += f2 * phia[0, 0, i]
+            fty0 += f2 * phia[0, 1, i]
+            ftx1 += f2 * phia[1, 0, i]
+            fty1 += f2 * phia[1, 1, i]
+            ftx2 += f2 * phia[2, 0, i]
+            fty2 += f2 * phia[2, 1, i]
+            sn += f1
+            st += f2
+            srn += f1 * r_aero[i]
+            srt += f2 * r_aero[i]
+        o = W_P + NPROJ * k
+        work[o] = fsx0
+        work[o + 1] = fsx1
+        work[o + 2] = fsx2
+        work[o + 3] = fsy0
+        work[o + 4] = fsy1
+        work[o + 5] = fsy2
+        work[o + 6] = fnx0
+        work[o + 7] = fnx1
+        work[o + 8] = fnx2
+        work[o + 9] = fny0
+        work[o + 10] = fny1
+        work[o + 11] = fny2
+        work[o + 12] = ftx0
+        work[o + 13] = ftx1
+        work[o + 14] = ftx2
+        work[o + 15] = fty0
+        work[o + 16] = fty1
+        work[o + 17] = fty2
+        work[o + 18] = sn
+        work[o + 19] = st
+        work[o + 20] = srn
+        work[o + 21] = srt
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
 def accelerations(sp, phia, r_aero, q, v, veff, psi, beta, fn, ft, tau_gen, a, work):
     """Generalized accelerations ``a`` (15,) from (M + dt/2 C) a = F(q, v) - C veff.
 
@@ -675,9 +757,17 @@ def accelerations(sp, phia, r_aero, q, v, veff, psi, beta, fn, ft, tau_gen, a, w
     veff: the velocity the damping acts on (``v_n + dt/2 a_n`` for the trapezoidal step); psi: rotor azimuth
     of blade 1; beta (3,) pitch; fn, ft (3, n): aerodynamic node forces normal to the rotor plane (downwind)
     and in the direction of rotation [N]; tau_gen: generator torque [N m] HSS. ``work`` (WORK_SIZE,).
-    Returns (aero force x, y, z, aero moment about the tower top x, y, z, aero torque).
+    Returns (aero force x, y, z, aero moment about the tower top x, y, z, aero torque). Forms the node loads'
+    projections and calls :func:`accelerations_projected`.
     """
-    n = r_aero.shape[0]
+    project_node_loads(phia, r_aero, fn, ft, work)
+    return accelerations_projected(sp, q, v, veff, psi, beta, tau_gen, a, work)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy")
+def accelerations_projected(sp, q, v, veff, psi, beta, tau_gen, a, work):
+    """:func:`accelerations` with the node loads given by their projections in ``work[W_P:]``
+    (:func:`project_node_loads`, formed when the loads last changed)."""
     om = v[IQ_GEAZ] + v[IQ_DRTR]
     om2 = om * om
     tilt = sp[SP_TILT]
@@ -716,54 +806,29 @@ def accelerations(sp, phia, r_aero, q, v, veff, psi, beta, fn, ft, tau_gen, a, w
         erx, ery, erz, etx, ety, etz, _, _ = _blade_axes(tilt, pk)
         cb = math.cos(beta[k])
         sb = math.sin(beta[k])
-        # aerodynamic generalized forces and totals
-        fnx0 = 0.0
-        fnx1 = 0.0
-        fnx2 = 0.0
-        fny0 = 0.0
-        fny1 = 0.0
-        fny2 = 0.0
-        ftx0 = 0.0
-        ftx1 = 0.0
-        ftx2 = 0.0
-        fty0 = 0.0
-        fty1 = 0.0
-        fty2 = 0.0
-        sn = 0.0
-        st = 0.0
-        srn = 0.0
-        srt = 0.0
-        fsx0 = 0.0  # sum fn phi'_L: the normal force's radial part on the bent blade (below)
-        fsx1 = 0.0
-        fsx2 = 0.0
-        fsy0 = 0.0
-        fsy1 = 0.0
-        fsy2 = 0.0
-        for i in range(n):
-            f1 = fn[k, i]
-            f2 = ft[k, i]
-            fsx0 += f1 * phia[0, 2, i]
-            fsy0 += f1 * phia[0, 3, i]
-            fsx1 += f1 * phia[1, 2, i]
-            fsy1 += f1 * phia[1, 3, i]
-            fsx2 += f1 * phia[2, 2, i]
-            fsy2 += f1 * phia[2, 3, i]
-            fnx0 += f1 * phia[0, 0, i]
-            fny0 += f1 * phia[0, 1, i]
-            fnx1 += f1 * phia[1, 0, i]
-            fny1 += f1 * phia[1, 1, i]
-            fnx2 += f1 * phia[2, 0, i]
-            fny2 += f1 * phia[2, 1, i]
-            ftx0 += f2 * phia[0, 0, i]
-            fty0 += f2 * phia[0, 1, i]
-            ftx1 += f2 * phia[1, 0, i]
-            fty1 += f2 * phia[1, 1, i]
-            ftx2 += f2 * phia[2, 0, i]
-            fty2 += f2 * phia[2, 1, i]
-            sn += f1
-            st += f2
-            srn += f1 * r_aero[i]
-            srt += f2 * r_aero[i]
+        o = W_P + NPROJ * k  # the node loads' projections (project_node_loads)
+        fsx0 = work[o]
+        fsx1 = work[o + 1]
+        fsx2 = work[o + 2]
+        fsy0 = work[o + 3]
+        fsy1 = work[o + 4]
+        fsy2 = work[o + 5]
+        fnx0 = work[o + 6]
+        fnx1 = work[o + 7]
+        fnx2 = work[o + 8]
+        fny0 = work[o + 9]
+        fny1 = work[o + 10]
+        fny2 = work[o + 11]
+        ftx0 = work[o + 12]
+        ftx1 = work[o + 13]
+        ftx2 = work[o + 14]
+        fty0 = work[o + 15]
+        fty1 = work[o + 16]
+        fty2 = work[o + 17]
+        sn = work[o + 18]
+        st = work[o + 19]
+        srn = work[o + 20]
+        srt = work[o + 21]
         # blade force f = fn c1 + ft e_t = fn i1 - ft i2; mode L: a_L = phx cb + phy sb, b_L = -phx sb + phy cb
         o = WB + 3 * k
         work[o] = (fnx0 * cb + fny0 * sb) - (-ftx0 * sb + fty0 * cb) - g * s0z
@@ -891,12 +956,13 @@ def free_response(sp, phia, r_aero, q, v, a, beta, fn, ft, tau_gen, n_steps, tra
         traj[0, j] = q[j]
         traj[0, 15 + j] = v[j]
         traj[0, 30 + j] = a[j]
+    project_node_loads(phia, r_aero, fn, ft, work)
     for s in range(n_steps):
         for j in range(15):
             scratch[15 + j] = v[j] + 0.5 * dt * a[j]
         verlet_predict(q, v, a, dt, scratch[:15])
-        accelerations(sp, phia, r_aero, q, scratch[:15], scratch[15:30], q[IQ_GEAZ] + q[IQ_DRTR], beta, fn, ft,
-                      tau_gen, scratch[30:45], work)
+        accelerations_projected(sp, q, scratch[:15], scratch[15:30], q[IQ_GEAZ] + q[IQ_DRTR], beta, tau_gen,
+                                scratch[30:45], work)
         verlet_correct(v, a, scratch[30:45], dt, scratch[15:30])
         for j in range(15):
             traj[s + 1, j] = q[j]

@@ -216,7 +216,7 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
 def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch, b0, b1):
     """Advance turbines ``b0 .. b1 - 1`` of the batch by ``n_sub`` physics steps with the commands held
     (``n_sub = 0``: evaluate at the frozen state), the aerodynamics every ``geo[G_aero_steps]`` of them.
-    ``modal`` = (sp, phia, fn (B, 3, n), ft (B, 3, n), work (B, WORK_SIZE), tmp (B, 75), loads (B, NLC)); the
+    ``modal`` = (sp, phia, fn (B, 3, n), ft (B, 3, n), work (B, WORK_SIZE + 15), tmp (B, 75), loads (B, NLC)); the
     other groups as :func:`wind_turbine_env.kernel.advance` (state.x (B, 30)). A turbine reads and writes
     only its own rows (the wind fields are read only), and the GIL is released: threads advancing disjoint
     row ranges of one batch at once give the serial call's results bit for bit (``SimConfig.threads``)."""
@@ -278,10 +278,11 @@ def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch, 
                 res, chi0 = _aero_modal(b, geo, model, wind, sp, phia, qc, vc, beta[b], state.bem_phi,
                                         state.bem_deriv, state.bem_dphi, nsteps[b] + hc, (2 * nsteps[b] + mc) * hdt,
                                         False, fn, ft, acc, scratch.node_wind[b])
+            if sub == n_sub - 1 or sub % m_aero == 0:  # new loads: their projections on the modes
+                ed.project_node_loads(phia, model.r, fn, ft, work)
             # the new accelerations go to the work tail, then the trapezoidal velocity update
             anew = work[ed.WORK_SIZE:]
-            tot = ed.accelerations(sp, phia, model.r, q, vpred, veff, q[IGA] + q[IDT], beta[b], fn, ft, tau_g[b],
-                                   anew, work)
+            tot = ed.accelerations_projected(sp, q, vpred, veff, q[IGA] + q[IDT], beta[b], tau_g[b], anew, work)
             ed.verlet_correct(v, a, anew, dt, veff)
             om1 = v[IGA] + v[IDT]
             wgm = 0.5 * (wg0 + v[IGA]) * gear
