@@ -91,3 +91,29 @@ def test_bem_extrapolated_warm_start_lowers_the_residual(p):
     assert res[True].mean() < 0.9 * res[False].mean()
     y = OI["YawBrMzp"]
     assert np.sqrt(np.mean((outs[True][:, y] - outs[False][:, y]) ** 2)) < 0.01 * np.std(outs[False][:, y])
+
+
+@pytest.mark.parametrize("ref_deg, start_deg", [(4.0, 3.5), (30.0, 3.5), (-10.0, 3.2), (95.0, 88.0)],
+                         ids=["free", "rate-limited", "fine-stop", "feather-stop"])
+def test_pitch_at_the_aero_step_centre_is_where_the_actuator_gets(p, ref_deg, start_deg):
+    """The held loads of a multi-rate aerodynamic step are evaluated at its centre, tau = 2 ms into a 5 ms
+    step, with the pitch the actuator reaches there: kernel._pitch_ahead(tau = k dt) equals k physics steps
+    of kernel._actuators under the same held command (first order, rate limit, position limits)."""
+    from wind_turbine_env.kernel import _actuators, _pitch_ahead
+    sim = Simulator(p, SimConfig(structure="modal", aero_dt=0.005), [realize(
+        WindConfig(), np.random.default_rng(0), duration=2.0, rotor_radius=p.tip_radius, hub_height=p.hub_height)])
+    geo = sim.model.geo
+    beta = np.radians(np.array([[start_deg, start_deg + 0.5, start_deg - 0.5]]))
+    ref = np.radians(np.array([[ref_deg, ref_deg - 1.0, ref_deg + 1.0]]))
+    tau_g = np.zeros(1)
+    for k in (1, 2, 4):
+        out = np.empty(3)
+        _pitch_ahead(geo, beta[0], ref[0], k * 0.001, out)
+        stepped = beta.copy()
+        for _ in range(k):
+            _actuators(0, geo, stepped, tau_g, ref, 0.0)
+        np.testing.assert_allclose(out, stepped[0], rtol=0.0, atol=1e-14)
+        if ref_deg == 30.0:  # 10 deg/s for k ms
+            np.testing.assert_allclose(np.degrees(out - beta[0]), 0.01 * k, rtol=1e-12)
+        assert np.all(np.degrees(out) <= 90.0) and np.all(np.degrees(out) >= 2.6)  # the stops
+    assert np.all(out != beta[0])

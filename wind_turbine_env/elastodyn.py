@@ -1296,7 +1296,7 @@ def kernel_arrays(p: ElastoDynParams, r_aero: np.ndarray, dt: float, dofs, batch
     at the aerodynamic nodes and per-turbine scratch (node forces, Schur work, Verlet temporaries, loads)."""
     n = r_aero.size
     return (pack(p, dt, dofs), aero_shapes(p, r_aero), np.zeros((batch, 3, n)), np.zeros((batch, 3, n)),
-            np.zeros((batch, WORK_SIZE + NQ)), np.zeros((batch, 5 * NQ)), np.zeros((batch, NLC)))
+            np.zeros((batch, WORK_SIZE + NQ)), np.zeros((batch, 5 * NQ + 3)), np.zeros((batch, NLC)))
 
 
 def elastodyn_dofs(flags) -> np.ndarray:

@@ -596,6 +596,29 @@ def _actuators(b, geo, beta, tau_g, beta_ref, tref):
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
+def _pitch_ahead(geo, beta, beta_ref, tau, out):
+    """The pitch (3,) of one turbine's actuators ``tau`` seconds ahead under the held commands, as
+    :func:`_actuators` moves it (first order, rate and position limits) with its step ``dt`` taken as
+    ``tau``: the pitch at a multi-rate aerodynamic step's centre, where its held loads are evaluated."""
+    if geo[G_pitch_free] == 0.0:
+        for k in range(3):
+            out[k] = beta[k]
+        return
+    pmin = geo[G_pitch_min]
+    pmax = geo[G_pitch_max]
+    lim = geo[G_pitch_rate] * tau
+    ep = math.exp(-tau / geo[G_pitch_tau])
+    for k in range(3):
+        ref = min(max(beta_ref[k], pmin), pmax)
+        step = ref + (beta[k] - ref) * ep - beta[k]
+        if step > lim:
+            step = lim
+        elif step < -lim:
+            step = -lim
+        out[k] = min(max(beta[k] + step, pmin), pmax)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
 def _hub_wind(b, geo, wind, t, o):
     """Free wind at the hub (the u component of every wind source; no white noise) and the wake centre into
     ``o``."""

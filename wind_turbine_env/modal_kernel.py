@@ -18,7 +18,8 @@ ElastoDyn-type structure of :mod:`wind_turbine_env.elastodyn` in place of the hi
    state, so that a call is a function of the state alone), at the state extrapolated to the aerodynamic
    step's centre (q + tau v + tau^2 a / 2, time + tau, tau = (aero_steps - 1) dt / 2: loads held from
    its start would lag by tau on average, which turns the rotor's tilt moment into a mean yaw moment of
-   tau Omega M_tilt, 0.6 kN m at 5 ms), the node loads (fn, ft) held over it; the last step of a call
+   tau Omega M_tilt, 0.6 kN m at 5 ms; the pitch too, by :func:`kernel._pitch_ahead`: held at its start it
+   would lag the loads behind a fast pitch command), the node loads (fn, ft) held over it; the last step of a call
    evaluates at its own state (the outputs). Structure, drivetrain and actuators step every ``dt``;
 4. at the end of the period the standard outputs (modal meanings: ``blade_defl`` = OoPDefl,
    ``flap_moment`` = RootMyc, ``tower_defl`` = YawBrTDxp) and the OpenFAST load channels.
@@ -34,7 +35,7 @@ from numba import njit
 
 from . import elastodyn as ed
 from .aero import FAST
-from .kernel import THIRD, TWO_PI, _actuators, _draw_noise, _hub_wind, _node_loads, _tower_line, _wind_ctx, _wind_vec, shear_factor
+from .kernel import THIRD, TWO_PI, _actuators, _draw_noise, _pitch_ahead, _hub_wind, _node_loads, _tower_line, _wind_ctx, _wind_vec, shear_factor
 from .layout import *  # noqa: F403
 from .layout import KState, Model, Scratch, WindArrays
 
@@ -216,7 +217,7 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
 def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch, b0, b1):
     """Advance turbines ``b0 .. b1 - 1`` of the batch by ``n_sub`` physics steps with the commands held
     (``n_sub = 0``: evaluate at the frozen state), the aerodynamics every ``geo[G_aero_steps]`` of them.
-    ``modal`` = (sp, phia, fn (B, 3, n), ft (B, 3, n), work (B, WORK_SIZE + 15), tmp (B, 75), loads (B, NLC)); the
+    ``modal`` = (sp, phia, fn (B, 3, n), ft (B, 3, n), work (B, WORK_SIZE + 15), tmp (B, 78), loads (B, NLC)); the
     other groups as :func:`wind_turbine_env.kernel.advance` (state.x (B, 30)). A turbine reads and writes
     only its own rows (the wind fields are read only), and the GIL is released: threads advancing disjoint
     row ranges of one batch at once give the serial call's results bit for bit (``SimConfig.threads``)."""
@@ -251,7 +252,8 @@ def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch, 
         veff = tmps[b, NQ:2 * NQ]
         a = tmps[b, 2 * NQ:3 * NQ]
         qc = tmps[b, 3 * NQ:4 * NQ]
-        vc = tmps[b, 4 * NQ:]
+        vc = tmps[b, 4 * NQ:5 * NQ]
+        bc = tmps[b, 5 * NQ:]
         acc = scratch.acc[b]
         tref = min(max(tau_ref[b], 0.0), geo[G_gen_tmax])
         res, chi0 = _aero_modal(b, geo, model, wind, sp, phia, q, v, beta[b], state.bem_phi, state.bem_deriv,
@@ -275,7 +277,8 @@ def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch, 
                 for j in range(NQ):
                     qc[j] = q[j] + tau * vpred[j] + 0.5 * tau * tau * a[j]
                     vc[j] = vpred[j] + tau * a[j]
-                res, chi0 = _aero_modal(b, geo, model, wind, sp, phia, qc, vc, beta[b], state.bem_phi,
+                _pitch_ahead(geo, beta[b], beta_ref[b], tau, bc)  # the pitch at the centre too
+                res, chi0 = _aero_modal(b, geo, model, wind, sp, phia, qc, vc, bc, state.bem_phi,
                                         state.bem_deriv, state.bem_dphi, nsteps[b] + hc, (2 * nsteps[b] + mc) * hdt,
                                         False, fn, ft, acc, scratch.node_wind[b])
             if sub == n_sub - 1 or sub % m_aero == 0:  # new loads: their projections on the modes
