@@ -80,6 +80,8 @@ def test_aggregate_combines_damage():
     (["--set", "mean_speeds=[12, 30]"], r"mean_speeds\[1\] = 30 m/s is outside the allowed range \[3, 25\]"),
     (["--set", "env.aero=vortex"], r"--set: unknown aero model 'vortex'; valid"),
     (["--set", "env.dt=true"], r"--set env.dt = True must be a number \[s\]"),
+    (["--set", "env.aero_dt=0.004"], r"--set env.aero_dt = 0.004 s must be a whole multiple of dt = 0.001 s "
+                                     r"that divides control_dt = 0.025 s"),
     (["--set", "env.structure=beam"], r"--set: unknown structure 'beam'; valid: \['hinge', 'modal'\]"),
     (["--jobs", "-2"], r"--jobs -2 must be >= 0"),
     (["--transient", "10"], r"--transient 10 s must be in \[0, duration = 6\)"),

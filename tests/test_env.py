@@ -227,6 +227,18 @@ def test_bad_constructor_input():
         WindTurbineWakeEnv(aero="vortex")
     with pytest.raises(TypeError, match=r"unexpected keyword argument 'max_ipc'"):
         WindTurbineWakeEnv(max_ipc=3)
+    with pytest.raises(ValueError, match=r"^aero_dt = 0.004 s must be a whole multiple of dt = 0.001 s that "
+                                         r"divides control_dt = 0.025 s$"):
+        WindTurbineWakeEnv(aero_dt=0.004)
+    with pytest.raises(ValueError, match=r"^aero_dt = 0.1 s is outside the allowed range \[1e-05, 0.05\]$"):
+        WindTurbineWakeEnv(aero_dt=0.1)
+
+
+def test_aero_dt_default_and_explicit():
+    """The modal structure's aerodynamic step defaults to 5 ms; ``aero_dt`` picks another (1 ms: the thesis's)."""
+    assert WindTurbineWakeEnv(episode_duration=5.0).core.config.aero_steps == 5
+    assert WindTurbineWakeEnv(episode_duration=5.0, aero_dt=0.001).core.config.aero_steps == 1
+    assert WindTurbineWakeEnv(episode_duration=5.0, structure="hinge").core.config.aero_steps == 1
 
 
 def test_human_render_mode_through_gym_make():

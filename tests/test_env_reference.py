@@ -35,13 +35,16 @@ from wind_turbine_env.env import WindTurbineWakeEnv
 DATA = Path(__file__).parent / "data" / "env_reference.npz"
 RTOL = 1e-11  # of each float array's largest magnitude (see the module docstring)
 
-FAULTY = dict(scenario="turbulent-wake", episode_duration=6.0, lidar="lidar-4beam", lidar_observations=True,
+#: the aerodynamic step the references were recorded with (the modal default was 1 ms until the 5 ms
+#: default; the 5 ms kernel has its own differential and accuracy tests in tests/test_aero_rate.py)
+RECORDED = {"aero_dt": 0.001}
+FAULTY = dict(**RECORDED, scenario="turbulent-wake", episode_duration=6.0, lidar="lidar-4beam", lidar_observations=True,
               scenario_overrides={"sensors": "realistic", "faults": [
                   {"type": "sensor_drift", "signal": "rotor_speed", "time": 0.5, "rate": 0.5},
                   {"type": "sensor_stuck", "signal": "flap_moment2", "time": 1.0},
                   {"type": "pitch_stuck", "blade": 3, "time": 1.5},
                   {"type": "grid_loss", "time": 2.5}]})
-RUNAWAY = dict(scenario="steady-15", episode_duration=30.0, control_mode="full", torque_control="action")
+RUNAWAY = dict(**RECORDED, scenario="steady-15", episode_duration=30.0, control_mode="full", torque_control="action")
 
 
 def _type(v) -> str:
@@ -109,7 +112,7 @@ def _runaway_actions(k: int) -> np.ndarray:
 
 
 CASES = {
-    "ideal": lambda: _single({"episode_duration": 30.0}, 3, 100, 0.5),
+    "ideal": lambda: _single({**RECORDED, "episode_duration": 30.0}, 3, 100, 0.5),
     "faulty": lambda: _single(FAULTY, 5, 140, 0.3),
     "vector": lambda: _vector({**FAULTY, "num_envs": 3, "max_episode_steps": 50}, 20, 130,
                               lambda k: np.full((3, 3), 0.2 * np.sin(0.1 * k), np.float32)),

@@ -121,7 +121,7 @@ class WindTurbineWakeEnv(gym.Env):
     one raises ``ValueError`` naming the argument, the value and what is allowed.)
 
 {arg_table}
-    | ``sim_config`` | None | a ``SimConfig`` | replaces ``aero``, ``dt`` and ``structure`` |
+    | ``sim_config`` | None | a ``SimConfig`` | replaces ``aero``, ``dt``, ``aero_dt`` and ``structure`` |
 
     ``gym.make("WindTurbineWake-v0", scenario="turbulent-wake", max_episode_steps=4000)``;
     ``gym.make_vec("WindTurbineWake-v0", num_envs=16)`` steps 16 turbines in one batched kernel call.

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any, Mapping
 
 from .aero import AERO_MODELS
-from .simulator import STRUCTURES
+from .simulator import STRUCTURES, SimConfig
 from .params import (EPISODE_DURATION, MAX_IPC_DEG, OVERSPEED_RPM, PHYSICS_DT, REWARD_WEIGHT, YAW_REF,
                      ParameterError, check_choice)
 
@@ -53,6 +53,9 @@ _MEANING = {
     "overspeed_limit_rpm": "rotor overspeed termination limit [rpm] (None: 1.3 x rated)",
     "aero": "aerodynamic model",
     "dt": "physics step [s]",
+    "aero_dt": "aerodynamic step [s]: wind and BEM loads every ``aero_dt``, held in between (a whole multiple "
+               "of ``dt`` that divides the 25 ms control step); None: the structure's default (5 ms modal, 1 ms "
+               "hinge; :data:`~wind_turbine_env.simulator.DEFAULT_AERO_DT`)",
     "lidar": "a nacelle lidar (:mod:`wind_turbine_env.lidar`): a preset (``lidar-4beam``) or a TOML path; "
              "None: no lidar. Measured into ``info[\"measured\"][\"lidar_los\"]``",
     "lidar_observations": "append the lidar's line-of-sight speeds to the observation (needs ``lidar``)",
@@ -65,8 +68,8 @@ _RANGE = {"max_ipc_deg": MAX_IPC_DEG, "episode_duration": EPISODE_DURATION, "dt"
 @dataclass(frozen=True)
 class EnvConfig:
     """Every argument of ``WindTurbineWake-v0`` (see the env docstring), checked at construction.
-    ``sim_config`` (a :class:`~wind_turbine_env.simulator.SimConfig`) replaces ``aero``, ``dt`` and
-    ``structure``."""
+    ``sim_config`` (a :class:`~wind_turbine_env.simulator.SimConfig`) replaces ``aero``, ``dt``, ``aero_dt``
+    and ``structure``."""
 
     scenario: str | Mapping[str, Any] = "thesis-acceptance"
     scenario_overrides: Mapping[str, Any] | None = None
@@ -78,6 +81,7 @@ class EnvConfig:
     overspeed_limit_rpm: float | None = None
     aero: str = "bem"
     dt: float = 0.001
+    aero_dt: float | None = None
     lidar: str | Mapping[str, Any] | None = None
     lidar_observations: bool = False
     structure: str | None = None
@@ -93,6 +97,12 @@ class EnvConfig:
         for k, q in _RANGE.items():
             object.__setattr__(self, k, q.check(k, getattr(self, k)))
         check_choice("aero model", self.aero, AERO_MODELS)
+        if self.aero_dt is not None:
+            object.__setattr__(self, "aero_dt", PHYSICS_DT.check("aero_dt", self.aero_dt))
+            try:  # a whole multiple of dt that divides the control step: SimConfig's rule and message
+                SimConfig(dt=self.dt, aero_dt=self.aero_dt)
+            except ValueError as e:
+                raise ParameterError(str(e)) from None
         if self.structure is not None:
             check_choice("structure", self.structure, STRUCTURES)
         w = self.reward_weights
@@ -131,7 +141,7 @@ class EnvConfig:
 
 ARGUMENTS = tuple(f.name for f in fields(EnvConfig) if f.name != "sim_config")
 #: env arguments a user may set on the command line (``--set env.KEY=VALUE``): the policy sets the modes
-CLI_ARGUMENTS = ("max_ipc_deg", "aero", "dt", "overspeed_limit_rpm", "structure")
+CLI_ARGUMENTS = ("max_ipc_deg", "aero", "dt", "aero_dt", "overspeed_limit_rpm", "structure")
 
 
 def _default_text(name: str) -> str:

@@ -177,7 +177,7 @@ class TurbineBatch:
         self.model_error = self.scenario.model_error
         self.true_params = perturb(p, self.model_error.draw(np.random.default_rng(0)))  # fixed error or none
         self.config = c.sim_config or SimConfig.for_turbine(self.scenario.turbine, aero=c.aero, dt=c.dt,
-                                                            structure=c.structure)
+                                                            aero_dt=c.aero_dt, structure=c.structure)
         if self.config.structure == "modal" and not has_elastodyn(self.scenario.turbine):
             raise ParameterError(f"structure = 'modal' needs ElastoDyn data, which turbine "
                                  f"{self.scenario.turbine!r} has not; valid for it: ['hinge']")

@@ -41,9 +41,11 @@ MODAL_STATE_NAMES = ED.STATE_NAMES + ("pitch1", "pitch2", "pitch3", "generator_t
 #: structural models (one yaw load channel each): the thesis's hinge blades + tower fore-aft mode, or the
 #: ElastoDyn-type modal model (the default)
 STRUCTURES = tuple(YAW_LOAD_CHANNEL)
-#: default aerodynamic step [s] per structure (``SimConfig.aero_dt = None``): 1 ms for both, as 5 ms moved the
-#: thesis-acceptance lifted-rc yaw DEL by -0.55 % against 1 ms (target 0.3 %; bench/bench_aero_dt.py, README)
-DEFAULT_AERO_DT = {"hinge": 0.001, "modal": 0.001}
+#: default aerodynamic step [s] per structure (``SimConfig.aero_dt = None``): 5 ms on the modal structure, whose
+#: held loads are evaluated at the aerodynamic step's centre (state, time and pitch), within 0.3 % of 1 ms in the
+#: acceptance metrics (bench/bench_aero_dt.py, README); 1 ms, the thesis's, on the hinge model (loads held from
+#: the step's start)
+DEFAULT_AERO_DT = {"hinge": 0.001, "modal": 0.005}
 _STATE_FIELDS = KState._fields
 #: the largest ``SimConfig.threads``
 MAX_THREADS = 256
