@@ -64,11 +64,11 @@ def test_multi_rate_batched_equals_single_and_differs_from_1ms(p, structure):
 @pytest.mark.slow
 def test_5ms_aero_step_within_0p3_percent_of_1ms():
     """turbulent-wake, fast-pid, one tuning seed, 60 s (the first 20 s discarded): yaw DEL, flap DEL, mean
-    power and max tip deflection with 5 ms aero steps (and the extrapolated BEM start) within 0.3 % of the
-    1 ms ones (the 200 s figures, and thesis-acceptance lifted-rc, where it misses: bench/bench_aero_dt.py)."""
+    power and max tip deflection with the default 5 ms aero steps within 0.3 % of the 1 ms ones (the 200 s
+    figures of both scenarios and of lifted-rc: bench/bench_aero_dt.py, README)."""
     a = 0.005
-    (c,) = list(compare_aero_rates(["turbulent-wake"], ["fast-pid"], [100], [a], duration=60.0, transient=20.0,
-                                   bem_extrapolate=True))
+    assert SimConfig().aero_steps * SimConfig().dt == pytest.approx(a)
+    (c,) = list(compare_aero_rates(["turbulent-wake"], ["fast-pid"], [100], [a], duration=60.0, transient=20.0))
     rel = c.relative(a, 0.001)
     assert set(rel) == set(COMPARED)
     for k, v in rel.items():
