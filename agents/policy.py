@@ -131,6 +131,10 @@ class AgentPolicy:
         # the sensor set's known azimuth delay, taken out of the observed azimuth as real IPC does
         self._lead = u.scenario.sensors.delay_periods("azimuth", u.control_dt) * u.control_dt
         self._i_sin, self._i_cos = OBS_NAMES.index("sin_azimuth"), OBS_NAMES.index("cos_azimuth")
+        # and the rotor moments' (yaw, tilt) delay in control periods, predicted out (moment_lead)
+        self._moment_periods = u.scenario.sensors.delay_periods("rotor_moment", u.control_dt)
+        self._i_moments = [OBS_NAMES.index("yaw_moment"), OBS_NAMES.index("tilt_moment")]
+        self._prev_moments: np.ndarray | None = None
 
     @classmethod
     def env_kwargs(cls, path: str | None = None, **_: Any) -> dict[str, Any]:
@@ -143,6 +147,7 @@ class AgentPolicy:
     def reset(self, seed: int | None = None) -> None:
         self.iface.reset()
         self.monitor.reset()
+        self._prev_moments = None
 
     @property
     def fallback(self) -> bool:
@@ -161,9 +166,25 @@ class AgentPolicy:
             obs = obs.copy()
             obs[0, self._i_sin] = sn * np.cos(a) + cs * np.sin(a)
             obs[0, self._i_cos] = cs * np.cos(a) - sn * np.sin(a)
+        if self._moment_periods:
+            y = obs[0, self._i_moments].copy()
+            obs = obs.copy()
+            obs[0, self._i_moments] = moment_lead(y, self._prev_moments, self._moment_periods)
+            self._prev_moments = y
         feats = self.vecnorm.normalize_obs(self.iface.observe(obs))
         a, _ = self.model.predict(feats, deterministic=True)
         return self.iface.env_action(a, obs)[0].astype(np.float32)
+
+
+def moment_lead(y: np.ndarray, y_prev: np.ndarray | None, periods: int) -> np.ndarray:
+    """The measured rotor moments ``y`` carried ``periods`` control periods ahead by a linear prediction
+    from the last two samples, y + periods (y - y_prev) (no previous sample: ``y``): the sensor set's known
+    transport delay taken out, as the azimuth lead does for the azimuth. The moments' content is 1P-3P
+    (0.34-1 Hz) against a 25 ms delay, where a first-order prediction leaves an error of about
+    (2 pi f d)^2 / 2, 1.2 % of the 3P amplitude."""
+    if y_prev is None:
+        return y
+    return y + periods * (y - y_prev)
 
 
 class PPOPolicy(AgentPolicy):

@@ -254,3 +254,43 @@ def test_agents_run_only_on_the_structure_they_were_trained_on(tmp_path):
     assert trained_structure(cfg) == "hinge"
     with pytest.raises(ValueError, match=r"was trained on structure='hinge', the env has structure='modal'"):
         PPOPolicy(WindTurbineWakeEnv(episode_duration=5.0), path=str(old))
+
+
+def test_moment_lead_by_hand():
+    from agents.policy import moment_lead
+
+    y, prev = np.array([1.0, -2.0]), np.array([0.5, -1.0])
+    np.testing.assert_array_equal(moment_lead(y, None, 1), y)  # no previous sample: as measured
+    np.testing.assert_allclose(moment_lead(y, prev, 1), [1.5, -3.0])
+    np.testing.assert_allclose(moment_lead(y, prev, 2), [2.0, -4.0])
+
+
+@pytest.mark.slow  # torch model
+def test_agent_predicts_the_delayed_rotor_moments():
+    """With the realistic sensors (yaw and tilt moments 25 ms = one control period late) the agent sees the
+    moments predicted one period ahead from its last two samples; with ideal sensors as measured."""
+    from pathlib import Path
+
+    from agents.policy import PPOPolicy
+    from wind_turbine_env.env_core import OBS_NAMES
+
+    path = Path(__file__).resolve().parents[1] / "agents" / "models" / "ppo-realistic"
+    if not (path / "model.zip").exists():
+        pytest.skip("no shipped ppo-realistic model")
+    kw = PPOPolicy.env_kwargs(path=str(path))
+    assert PPOPolicy(WindTurbineWakeEnv(episode_duration=5.0, **kw), path=str(path))._moment_periods == 0
+    env = WindTurbineWakeEnv(episode_duration=5.0, scenario_overrides={"sensors": "realistic"}, **kw)
+    pol = PPOPolicy(env, path=str(path))
+    assert pol._moment_periods == 1
+    seen, observe = [], pol.iface.observe
+    pol.iface.observe = lambda o, index=None: (seen.append(o.copy()), observe(o, index))[1]
+    obs, info = env.reset(seed=1000)
+    pol.reset(seed=1000)
+    raw = []
+    for _ in range(3):
+        raw.append(obs.copy())
+        obs, _, _, _, info = env.step(pol.act(obs, info))
+    i = [OBS_NAMES.index("yaw_moment"), OBS_NAMES.index("tilt_moment")]
+    np.testing.assert_array_equal(seen[0][0, i], raw[0][i])
+    np.testing.assert_allclose(seen[2][0, i], 2 * raw[2][i] - raw[1][i], rtol=1e-6)
+    assert not np.allclose(seen[2][0, i], raw[2][i])
