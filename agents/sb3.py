@@ -168,8 +168,10 @@ class SB3VecEnv(VecEnv):
 
 
 def env_kwargs_of(config: Mapping[str, Any]) -> dict[str, Any]:
-    """The env constructor arguments of a run config (without scenario and episode length)."""
-    return dict(config["env_kwargs"])
+    """The env constructor arguments of a run config (without scenario and episode length). Configs saved
+    before the aerodynamic step was recorded were trained with 1 ms aerodynamics, then every structure's
+    default, so a resumed or re-evaluated old run keeps it."""
+    return {"aero_dt": 0.001, **config["env_kwargs"]}
 
 
 def episode_duration_of(config: Mapping[str, Any]) -> float:
@@ -293,11 +295,13 @@ def default_config(algo: str, *, scenario: str = "thesis-acceptance", seed: int 
                    checkpoint_every: int = 50_000, eval_every: int = 50_000, eval_seconds: float = 60.0,
                    eval_seeds=EVAL_SEEDS, eval_scenario: str = "thesis-acceptance",
                    scenario_overrides: Mapping[str, Any] | None = None,
-                   episode_seconds: float | None = None, structure: str | None = None) -> dict[str, Any]:
+                   episode_seconds: float | None = None, structure: str | None = None,
+                   aero_dt: float | None = None) -> dict[str, Any]:
     """A complete run config (everything :func:`train` and :mod:`agents.policy` need), every value checked
     (``ValueError`` naming it). ``episode_seconds`` is the deprecated name of ``episode_duration``;
     ``structure`` the env's structural model (None: the turbine's default), always recorded: an agent is
-    evaluated only on the structure it was trained on (:func:`agents.policy.trained_structure`)."""
+    evaluated only on the structure it was trained on (:func:`agents.policy.trained_structure`); ``aero_dt``
+    the env's aerodynamic step (None: the structure's default), recorded as the step it resolves to."""
     if episode_seconds is not None:
         episode_duration = episode_seconds
     if algo not in ALGOS:
@@ -323,9 +327,11 @@ def default_config(algo: str, *, scenario: str = "thesis-acceptance", seed: int 
             hp[k] = v
     rw = {**RewardWeights().__dict__, **dict(reward_weights or {})}  # the env's defaults
     EnvConfig(scenario=scenario, episode_duration=episode_duration, max_ipc_deg=max_ipc_deg, reward_weights=rw,
-              structure=structure)
-    if structure is None:
-        structure = SimConfig.for_turbine(get_scenario(scenario, scenario_overrides).turbine).structure
+              structure=structure, aero_dt=aero_dt)
+    sim = SimConfig.for_turbine(get_scenario(scenario, scenario_overrides).turbine, structure=structure,
+                                aero_dt=aero_dt)
+    structure = sim.structure
+    aero_dt = round(sim.aero_steps * sim.dt, 12)
     iface = {**DEFAULT_INTERFACE, **dict(interface or {})}
     probe = AgentInterface.from_config(1, 0.025, iface)
     return {
@@ -333,7 +339,7 @@ def default_config(algo: str, *, scenario: str = "thesis-acceptance", seed: int 
         "seed": int(seed), "env_seed": train_env_seed(seed), "n_envs": int(n_envs), "timesteps": int(timesteps),
         "episode_duration": float(episode_duration),
         "env_kwargs": {"control_mode": "ipc", "torque_control": "law", "max_ipc_deg": float(max_ipc_deg),
-                       "reward_weights": rw, "structure": structure},
+                       "reward_weights": rw, "structure": structure, "aero_dt": aero_dt},
         "interface": iface, "obs_names": list(probe.obs_names), "n_action": probe.n_action,
         "hyperparams": hp, "checkpoint_every": int(checkpoint_every), "eval_every": int(eval_every),
         "eval_seconds": float(eval_seconds), "eval_seeds": [int(s) for s in eval_seeds],

@@ -90,6 +90,9 @@ def parser() -> argparse.ArgumentParser:
                     help=f"scale of an ipc action [deg], in {MAX_IPC_DEG.range_text}")
     ap.add_argument("--structure", choices=list(STRUCTURES), default=None,
                     help="structural model of the env (default: the turbine's, modal for windpact-1.5mw)")
+    ap.add_argument("--aero-dt", type=float, default=None,
+                    help="aerodynamic step of the env [s] (default: the structure's, 5 ms modal, 1 ms hinge; the "
+                         "shipped agents were trained with 0.001)")
     ap.add_argument("--action-frame", choices=["mbc", "blade"], default="mbc",
                     help="agent actions as Coleman (tilt/yaw) axes or per blade")
     ap.add_argument("--no-integral-features", action="store_true",
@@ -134,7 +137,7 @@ def _config(a: argparse.Namespace):
         timesteps=a.timesteps, episode_duration=a.episode_duration, reward_weights=a.reward_weights, max_ipc_deg=a.max_ipc_deg,
         interface={"action_frame": a.action_frame, "integral_features": not a.no_integral_features},
         hyperparams=hp, checkpoint_every=a.checkpoint_every, eval_every=a.eval_every,
-        eval_seconds=a.eval_seconds, eval_scenario=a.eval_scenario, structure=a.structure)
+        eval_seconds=a.eval_seconds, eval_scenario=a.eval_scenario, structure=a.structure, aero_dt=a.aero_dt)
 
 
 def _interrupted(e: Interrupted, a: argparse.Namespace) -> int:

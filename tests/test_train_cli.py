@@ -46,6 +46,8 @@ TINY = '{"n_steps": 32, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"net_
     (["--hyperparams-file", "missing.yml"], r"--hyperparams-file 'missing.yml' does not exist"),
     (["--algo", "a2c"], r"argument --algo: invalid choice: 'a2c'"),
     (["--structure", "beam"], r"argument --structure: invalid choice: 'beam' \(choose from '?hinge'?, '?modal'?\)"),
+    (["--aero-dt", "0.004"], r"aero_dt = 0.004 s must be a whole multiple of dt = 0.001 s that divides "
+                             r"control_dt = 0.025 s"),
     (["--set", "sensors=bogus"], r"scenario: sensors = 'bogus' is not valid; valid: \['ideal', 'realistic'\]"),
     (["--set", "nokey"], r"override 'nokey' must have the form KEY=VALUE"),
     (["--set", "env.structure=hinge"], r"--set env.structure: env arguments are train.py's own options"),
@@ -158,6 +160,22 @@ def test_structure_reaches_the_run_config():
     assert sb3.default_config("ppo")["env_kwargs"]["structure"] == "modal"
     with pytest.raises(ValueError, match=r"unknown structure 'beam'; valid: \['hinge', 'modal'\]"):
         sb3.default_config("ppo", structure="beam")
+
+
+def test_aero_dt_reaches_the_run_config():
+    """``train.py --aero-dt 0.001`` trains with 1 ms aerodynamics (the shipped agents'); without it the
+    structure's default. The step it resolves to is recorded, and a config saved before the key existed
+    builds its envs with the 1 ms it was trained with."""
+    from agents.train_cli import parser
+
+    assert parser().parse_args(["--algo", "ppo", "--out", "x", "--aero-dt", "0.001"]).aero_dt == 0.001
+    assert sb3.default_config("ppo")["env_kwargs"]["aero_dt"] == 0.005
+    assert sb3.default_config("ppo", structure="hinge")["env_kwargs"]["aero_dt"] == 0.001
+    cfg = sb3.default_config("ppo", aero_dt=0.001)
+    assert cfg["env_kwargs"]["aero_dt"] == 0.001 and sb3.env_kwargs_of(cfg)["aero_dt"] == 0.001
+    old = {**cfg, "env_kwargs": {k: v for k, v in cfg["env_kwargs"].items() if k != "aero_dt"}}
+    assert sb3.env_kwargs_of(old)["aero_dt"] == 0.001
+    assert sb3.env_kwargs_of(sb3.default_config("ppo"))["aero_dt"] == 0.005
 
 
 def test_set_overrides_reach_training_and_evaluation_envs():
