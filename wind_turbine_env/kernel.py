@@ -570,24 +570,28 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
+def _pitch_move(beta, command, pmin, pmax, ep, lim):
+    """One blade's pitch after a time h under a held command (eq. 8.1-8.2): first order towards the
+    command clipped to [pmin, pmax] (ep = exp(-h / tau)), the move limited to +-lim = rate limit x h."""
+    ref = min(max(command, pmin), pmax)
+    step = ref + (beta - ref) * ep - beta
+    if step > lim:
+        step = lim
+    elif step < -lim:
+        step = -lim
+    return min(max(beta + step, pmin), pmax)
+
+
+@njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
 def _actuators(b, geo, beta, tau_g, beta_ref, tref):
-    """One physics step of the pitch actuators (eq. 8.1-8.2: first order, rate and position limits) and
-    the generator torque (eq. 9.1) of turbine ``b`` towards the held commands."""
+    """One physics step of the pitch actuators (:func:`_pitch_move` over dt) and the generator torque
+    (eq. 9.1) of turbine ``b`` towards the held commands."""
     dt = geo[G_dt]
-    pmin = geo[G_pitch_min]
-    pmax = geo[G_pitch_max]
-    prate = geo[G_pitch_rate]
     if geo[G_pitch_free] != 0.0:
         ep = math.exp(-dt / geo[G_pitch_tau])
+        lim = geo[G_pitch_rate] * dt
         for k in range(3):
-            ref = min(max(beta_ref[b, k], pmin), pmax)
-            bl = ref + (beta[b, k] - ref) * ep
-            step = bl - beta[b, k]
-            if step > prate * dt:
-                step = prate * dt
-            elif step < -prate * dt:
-                step = -prate * dt
-            beta[b, k] = min(max(beta[b, k] + step, pmin), pmax)
+            beta[b, k] = _pitch_move(beta[b, k], beta_ref[b, k], geo[G_pitch_min], geo[G_pitch_max], ep, lim)
     gtau = geo[G_gen_tau]
     if gtau > 0.0:
         tau_g[b] = tref + (tau_g[b] - tref) * math.exp(-dt / gtau)
@@ -597,25 +601,17 @@ def _actuators(b, geo, beta, tau_g, beta_ref, tref):
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
 def _pitch_ahead(geo, beta, beta_ref, tau, out):
-    """The pitch (3,) of one turbine's actuators ``tau`` seconds ahead under the held commands, as
-    :func:`_actuators` moves it (first order, rate and position limits) with its step ``dt`` taken as
-    ``tau``: the pitch at a multi-rate aerodynamic step's centre, where its held loads are evaluated."""
+    """The pitch (3,) of one turbine's actuators ``tau`` seconds ahead under the held commands
+    (:func:`_pitch_move` over tau): the pitch at a multi-rate aerodynamic step's centre, where its held
+    loads are evaluated."""
     if geo[G_pitch_free] == 0.0:
         for k in range(3):
             out[k] = beta[k]
         return
-    pmin = geo[G_pitch_min]
-    pmax = geo[G_pitch_max]
-    lim = geo[G_pitch_rate] * tau
     ep = math.exp(-tau / geo[G_pitch_tau])
+    lim = geo[G_pitch_rate] * tau
     for k in range(3):
-        ref = min(max(beta_ref[k], pmin), pmax)
-        step = ref + (beta[k] - ref) * ep - beta[k]
-        if step > lim:
-            step = lim
-        elif step < -lim:
-            step = -lim
-        out[k] = min(max(beta[k] + step, pmin), pmax)
+        out[k] = _pitch_move(beta[k], beta_ref[k], geo[G_pitch_min], geo[G_pitch_max], ep, lim)
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
