@@ -2,7 +2,7 @@
 single env, >= 40,000 aggregate in the 16-env vector env, a turbulent-wake reset <= 50 ms per turbine).
 
     python bench/bench_env.py [--steps 8000] [--num-envs 16] [--scenario thesis-acceptance]
-                              [--resets 4] [--reset-scenario turbulent-wake]
+                              [--resets 4] [--reset-scenario turbulent-wake] [--dt 0.001] [--split]
 
 Prints wall and process-CPU rates (the CPU figure is less slowed by other processes on a shared machine),
 then the warm reset (wind field, trim from its cache, state; after two resets that load everything)
@@ -27,6 +27,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="thesis-acceptance")
     ap.add_argument("--resets", type=int, default=4)
     ap.add_argument("--reset-scenario", default="turbulent-wake")
+    ap.add_argument("--dt", type=float, default=None, help="physics (structure) step [s] (default the env's, 1 ms)")
     ap.add_argument("--split", action="store_true", help="CPU per step inside and outside the kernel call")
     a = ap.parse_args(argv)
     for k in ("steps", "num_envs"):
@@ -34,6 +35,14 @@ def main(argv=None) -> int:
             ap.error(f"--{k.replace('_', '-')} = {getattr(a, k)} must be >= 1")
     if a.resets < 0:
         ap.error(f"--resets = {a.resets} must be >= 0")
+    kw = {}
+    if a.dt is not None:
+        from wind_turbine_env.simulator import SimConfig
+        try:
+            SimConfig(dt=a.dt)
+        except ValueError as e:
+            ap.error(str(e))
+        kw["dt"] = a.dt
     import gymnasium as gym
 
     import wind_turbine_env  # noqa: F401
@@ -56,7 +65,7 @@ def main(argv=None) -> int:
         return (f"; per step {1e6 * cpu / steps:7.1f} us CPU, kernel {1e6 * k / steps:7.1f} us, outside "
                 f"{1e6 * (cpu - k) / steps:6.1f} us ({100 * (cpu - k) / cpu:4.1f} %)")
 
-    env = gym.make("WindTurbineWake-v0", scenario=a.scenario)
+    env = gym.make("WindTurbineWake-v0", scenario=a.scenario, **kw)
     env.reset(seed=0)
     zero = np.zeros(3, np.float32)
     for _ in range(50):  # compile / warm up
@@ -68,7 +77,7 @@ def main(argv=None) -> int:
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     print(f"single env, fast-pid: {a.steps / wall:8.0f} steps/s wall ({a.steps * 0.025 / wall:5.0f}x real time), "
           f"{a.steps / cpu:8.0f} steps/s CPU" + split(cpu, a.steps))
-    venv = gym.make_vec("WindTurbineWake-v0", num_envs=a.num_envs, scenario=a.scenario)
+    venv = gym.make_vec("WindTurbineWake-v0", num_envs=a.num_envs, scenario=a.scenario, **kw)
     venv.reset(seed=0)
     z = np.zeros((a.num_envs, 3), np.float32)
     for _ in range(20):
@@ -83,8 +92,8 @@ def main(argv=None) -> int:
     print(f"vector env x{a.num_envs}:   {tot / wall:8.0f} steps/s wall (aggregate), {tot / cpu:8.0f} steps/s CPU"
           + split(cpu, n))
     if a.resets > 0:
-        env = gym.make("WindTurbineWake-v0", scenario=a.reset_scenario)
-        venv = gym.make_vec("WindTurbineWake-v0", num_envs=a.num_envs, scenario=a.reset_scenario)
+        env = gym.make("WindTurbineWake-v0", scenario=a.reset_scenario, **kw)
+        venv = gym.make_vec("WindTurbineWake-v0", num_envs=a.num_envs, scenario=a.reset_scenario, **kw)
         for name, e, nb in (("single env", env, 1), (f"vector env x{a.num_envs}", venv, a.num_envs)):
             e.reset(seed=0)
             e.reset(seed=1000)

@@ -1,15 +1,16 @@
 """Real-time factor and peak memory of the simulator (issue 10 targets: single turbine >= 1,000x, batch of 64
 >= 1,800x aggregate), as ratios between aerodynamic steps measured in the same run.
 
-Set-up: 1 ms physics, 25 ms control, default ``bem`` aero, full wind field: power-law shear, tower
+Set-up: 1 ms physics (``--dt``: the structure's step), 25 ms control, default ``bem`` aero, full wind field: power-law shear, tower
 shadow, Kaimal turbulence (IEC class C) and a Gaussian wake sweeping +-25 m, trimmed start, commands
-held. Wind generation (once per episode) is timed apart from stepping. Each ``--aero-dt`` (the first is the
-reference: 1 ms, the kernel of the single-rate code) runs the same winds; the ratios are CPU-time ratios.
+held. Wind generation (once per episode) is timed apart from stepping. Each pair of ``--dt`` and ``--aero-dt`` with
+aero_dt >= dt (the first is the reference: 1 ms, the kernel of the single-rate code) runs the same winds;
+the ratios are CPU-time ratios.
 The batch runs once per ``--threads`` (``SimConfig.threads``, 0 = automatic; the first is the reference),
 ``--repeat`` times in turn on the same winds: the wall-clock ratio is what the threads buy, the CPU ratio
 their overhead (both medians of the paired repeats).
 
-    python bench/bench_simulator.py [--duration 600] [--batch 64] [--structure modal] [--aero-dt 0.001 0.005]
+    python bench/bench_simulator.py [--duration 600] [--batch 64] [--structure modal] [--aero-dt 0.001 0.005] [--dt 0.001]
         [--bem-extrapolate] [--threads 1 0] [--repeat 1]
 """
 from __future__ import annotations
@@ -25,6 +26,7 @@ from wind_turbine_env import SimConfig, Simulator, WindConfig, load_turbine, tri
 from wind_turbine_env.simulator import MAX_THREADS
 from wind_turbine_env.wind.realization import realize
 
+from wind_turbine_env.evaluation.aero_rate import step_pairs
 from wind_turbine_env.evaluation.cmdline import OneLineParser, guarded
 
 
@@ -65,6 +67,8 @@ def main(argv=None) -> int:
     ap.add_argument("--structure", default=SimConfig().structure)
     ap.add_argument("--aero-dt", type=float, nargs="+", default=None,
                     help="aerodynamic steps [s], the first the reference (default: 1 ms and 5 ms)")
+    ap.add_argument("--dt", type=float, nargs="+", default=None,
+                    help="physics (structure) steps [s] (default SimConfig's, 1 ms); every pair with aero_dt >= dt runs")
     ap.add_argument("--bem-extrapolate", action="store_true", help="SimConfig.bem_extrapolate in every run")
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 0],
                     help="SimConfig.threads of the batch runs, 0 = automatic (None); the first the reference")
@@ -76,14 +80,15 @@ def main(argv=None) -> int:
         if not 0 <= t <= MAX_THREADS:
             ap.error(f"--threads = {t} is outside the allowed range [0, {MAX_THREADS}] (0: automatic)")
     p = load_turbine()
-    steps = a.aero_dt or [0.001, 0.005]
-    cfgs = [SimConfig(structure=a.structure, aero_dt=d, bem_extrapolate=a.bem_extrapolate, threads=1) for d in steps]
+    steps = step_pairs(a.dt or [SimConfig().dt], a.aero_dt or [0.001, 0.005])
+    cfgs = [SimConfig(structure=a.structure, dt=d, aero_dt=ad, bem_extrapolate=a.bem_extrapolate, threads=1)
+            for d, ad in steps]
     op = trim(p, 15.0, config=cfgs[0])
     ref = {}
     single, tw1 = make_winds(p, 1, a.duration)
     batch, twb = make_winds(p, a.batch, a.duration) if a.batch > 0 else ([], 0.0)
-    for d, cfg in zip(steps, cfgs):
-        tag = f"{a.structure}, aero_dt {d * 1e3:g} ms"
+    for (d, ad), cfg in zip(steps, cfgs):
+        tag = f"{a.structure}, dt {d * 1e3:g} ms, aero_dt {ad * 1e3:g} ms"
         sim, st = make(p, single, op, cfg)
         wall, cpu = run(sim, st, op, a.duration)
         ref.setdefault("single", cpu)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from wind_turbine_env import SimConfig, Simulator, WindConfig, load_turbine, trim
-from wind_turbine_env.evaluation.aero_rate import COMPARED, compare_aero_rates
+from wind_turbine_env.evaluation.aero_rate import COMPARED, REFERENCE, compare_aero_rates, step_pairs
+from wind_turbine_env.params import ParameterError
 from wind_turbine_env.simulator import DEFAULT_AERO_DT, OUTPUT_INDEX as OI
 from wind_turbine_env.wind.realization import realize
 
@@ -62,17 +63,36 @@ def test_multi_rate_batched_equals_single_and_differs_from_1ms(p, structure):
 
 
 @pytest.mark.slow
-def test_5ms_aero_step_within_0p3_percent_of_1ms():
+def test_5ms_aero_step_and_5ms_structure_step_within_0p3_percent_of_1ms():
     """turbulent-wake, fast-pid, one tuning seed, 60 s (the first 20 s discarded): yaw DEL, flap DEL, mean
-    power and max tip deflection with the default 5 ms aero steps within 0.3 % of the 1 ms ones (the 200 s
-    figures of both scenarios and of lifted-rc: bench/bench_aero_dt.py, README)."""
-    a = 0.005
-    assert SimConfig().aero_steps * SimConfig().dt == pytest.approx(a)
-    (c,) = list(compare_aero_rates(["turbulent-wake"], ["fast-pid"], [100], [a], duration=60.0, transient=20.0))
-    rel = c.relative(a, 0.001)
-    assert set(rel) == set(COMPARED)
-    for k, v in rel.items():
-        assert abs(v) <= 0.003, f"{k}: {100 * v:+.3f} % against 1 ms"
+    power and max tip deflection with the default 5 ms aero steps, and with the structure also stepped every
+    5 ms (OpenFAST's DT in the decks), within 0.3 % of the 1 ms ones (the 200 s figures of both scenarios
+    and of lifted-rc: bench/bench_aero_dt.py, README)."""
+    default = (SimConfig().dt, SimConfig().aero_steps * SimConfig().dt)
+    assert default == pytest.approx((0.001, 0.005))
+    pairs = [default, (0.005, 0.005)]
+    (c,) = list(compare_aero_rates(["turbulent-wake"], ["fast-pid"], [100], pairs, duration=60.0, transient=20.0))
+    for steps in pairs:
+        rel = c.relative(steps)
+        assert set(rel) == set(COMPARED)
+        for k, v in rel.items():
+            assert abs(v) <= 0.003, f"{steps}: {k}: {100 * v:+.3f} % against 1 ms"
+    # the two runs differ from the reference and from each other: the steps were live
+    assert len({c.metrics[s]["yaw_del"] for s in [REFERENCE, *pairs]}) == 3
+
+
+def test_step_pairs_keep_aero_steps_not_below_dt():
+    assert step_pairs([0.001, 0.005], [0.001, 0.005]) == [(0.001, 0.001), (0.001, 0.005), (0.005, 0.005)]
+
+
+@pytest.mark.parametrize("dts, aero_dts, msg", [
+    ([0.0025], [0.004], r"^aero_dt = 0.004 s must be a whole multiple of dt = 0.0025 s that divides control_dt = "
+                       r"0.025 s$"),
+    ([0.005], [0.001], r"^aero_dt = \[0.001\] s: none is at least a physics step dt = \[0.005\] s$"),
+])
+def test_step_pairs_bad_input_names_the_value(dts, aero_dts, msg):
+    with pytest.raises(ParameterError, match=msg):
+        step_pairs(dts, aero_dts)
 
 
 @pytest.mark.xfail(strict=True, reason=(

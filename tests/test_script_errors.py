@@ -18,11 +18,22 @@ ROOT = Path(__file__).resolve().parents[1]
                  marks=pytest.mark.slow),
     pytest.param("bench/bench_env.py", ["--num-envs", "0"], "bench_env.py: error: --num-envs = 0 must be >= 1",
                  marks=pytest.mark.slow),
+    pytest.param("bench/bench_env.py", ["--dt", "0.002"],
+                 "bench_env.py: error: control_dt = 0.025 s must be a whole multiple of dt = 0.002 s", marks=pytest.mark.slow),
+    pytest.param("bench/bench_simulator.py", ["--dt", "0.0025", "--aero-dt", "0.004"],
+                 "bench_simulator.py: error: aero_dt = 0.004 s must be a whole multiple of dt = 0.0025 s that divides "
+                 "control_dt = 0.025 s", marks=pytest.mark.slow),
     pytest.param("bench/bench_simulator.py", ["--threads", "1", "-1"],
                  "bench_simulator.py: error: --threads = -1 is outside the allowed range [0, 256] (0: automatic)",
                  marks=pytest.mark.slow),
     pytest.param("bench/bench_simulator.py", ["--repeat", "0"], "bench_simulator.py: error: --repeat = 0 must be >= 1",
                  marks=pytest.mark.slow),
+    pytest.param("bench/bench_aero_dt.py", ["--dt", "0.0025", "--aero-dt", "0.004"],
+                 "bench_aero_dt.py: error: aero_dt = 0.004 s must be a whole multiple of dt = 0.0025 s that divides "
+                 "control_dt = 0.025 s", marks=pytest.mark.slow),
+    pytest.param("bench/bench_aero_dt.py", ["--dt", "0.001", "--aero-dt", "0.001"],
+                 "bench_aero_dt.py: error: --dt [0.001] --aero-dt [0.001]: only the 1 ms reference itself; "
+                 "nothing to compare", marks=pytest.mark.slow),
     ("scripts/plot_rc_design.py", ["--out", "{file}/rc.png"], "plot_rc_design.py: error: --out '{file}/rc.png' "
                                                                "cannot be created: '{file}' is a file"),
     pytest.param("scripts/ipc_tradeoff.py", ["--seeds", "0", "0"],

@@ -311,6 +311,18 @@ def test_script_bad_case_exits_2():
     assert res.stdout == ""
 
 
+@pytest.mark.slow  # a subprocess
+@pytest.mark.parametrize("dt, msg", [
+    ("0.002", "error: --dt: control_dt = 0.025 s must be a whole multiple of dt = 0.002 s"),
+    ("0.5", "error: --dt: dt = 0.5 s is outside the allowed range"),
+])
+def test_script_bad_dt_exits_2_before_simulating(dt, msg, tmp_path):
+    res = _script("V3", "--dt", dt, "--json", str(tmp_path / "v.json"))
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.strip().splitlines() == [res.stderr.strip()] and msg in res.stderr
+    assert not (tmp_path / "v.json").exists()
+
+
 @pytest.mark.slow  # simulations
 def test_script_writes_table_json_and_markdown(tmp_path):
     res = _script("V3", "--json", str(tmp_path / "v.json"), "--markdown", str(tmp_path / "v.md"))

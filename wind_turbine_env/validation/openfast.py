@@ -407,8 +407,9 @@ def _dofs(case: Case, notes: list[str], hinge: bool):
     return DOFs(**kw)
 
 
-def case_setup(case: Case, structure: str | None):
-    """Turbine parameters, SimConfig and WindConfig of a case, plus notes on what the model cannot do."""
+def case_setup(case: Case, structure: str | None, dt: float | None = None):
+    """Turbine parameters, SimConfig and WindConfig of a case, plus notes on what the model cannot do;
+    ``dt``: the physics step [s] (None: ``SimConfig``'s default)."""
     from ..simulator import SimConfig
     from ..turbine import load_turbine, with_changes
     from ..wind.config import MeanWind, Shear, TowerShadow, Wake, WindConfig
@@ -421,6 +422,8 @@ def case_setup(case: Case, structure: str | None):
         if structure_options() is None:
             raise ValueError(f"structure = {structure!r}: this simulator has no structure option (hinge model only)")
         kw["structure"] = structure
+    if dt is not None:
+        kw["dt"] = dt
     hinge = (structure or getattr(SimConfig(), "structure", "hinge")) == "hinge"
     kw["dofs"] = _dofs(case, notes, hinge)
     if "skew_correction" in cnames:
@@ -502,14 +505,14 @@ def _record(out_rows: np.ndarray, index: dict[str, int], run: Run, hinge: bool) 
 
 
 def simulate(case: Case | str, *, structure: str | None = None, bts_dirs: Iterable[str | Path] = (),
-             data_dir: str | Path | None = None) -> Run:
-    """Run ``case`` on our simulator (see the module notes); ``structure`` is passed to ``SimConfig``;
+             data_dir: str | Path | None = None, dt: float | None = None) -> Run:
+    """Run ``case`` on our simulator (see the module notes); ``structure`` and ``dt`` go to ``SimConfig``;
     ``data_dir``: the validation data directory, where a case's kept ``wind_file`` is read."""
     from ..env_core import TurbineBatch
     from ..simulator import Simulator
     from ..wind.realization import realize
     case = get_case(case) if isinstance(case, str) else case
-    p, cfg, wind, notes = case_setup(case, structure)
+    p, cfg, wind, notes = case_setup(case, structure, dt)
     run = Run(case, notes=notes)
     if case.turbsim is not None or case.wind_file is not None:
         wind, why = _turbsim_wind(case, list(bts_dirs) if case.turbsim else [data_dir] if data_dir else [])
@@ -603,12 +606,12 @@ def compare(run: Run, ref: dict[str, np.ndarray]) -> list[Row]:
 
 
 def validate(cases: Iterable[str] | None = None, *, data_dir: str | Path, structure: str | None = None,
-             bts_dirs: Iterable[str | Path] = ()) -> list[Row]:
-    """Simulate and compare every case in ``cases`` (default all)."""
+             bts_dirs: Iterable[str | Path] = (), dt: float | None = None) -> list[Row]:
+    """Simulate and compare every case in ``cases`` (default all); ``structure``, ``dt``: see :func:`simulate`."""
     rows: list[Row] = []
     for name in (cases or CASES):
         case = get_case(name)
-        rows += compare(simulate(case, structure=structure, bts_dirs=bts_dirs, data_dir=data_dir),
+        rows += compare(simulate(case, structure=structure, bts_dirs=bts_dirs, data_dir=data_dir, dt=dt),
                         reference(case, data_dir))
     return rows
 
