@@ -169,9 +169,9 @@ class SB3VecEnv(VecEnv):
 
 def env_kwargs_of(config: Mapping[str, Any]) -> dict[str, Any]:
     """The env constructor arguments of a run config (without scenario and episode length). Configs saved
-    before the aerodynamic step was recorded were trained with 1 ms aerodynamics, then every structure's
+    before the aerodynamic or the physics step was recorded were trained with 1 ms, then every structure's
     default, so a resumed or re-evaluated old run keeps it."""
-    return {"aero_dt": 0.001, **config["env_kwargs"]}
+    return {"aero_dt": 0.001, "dt": 0.001, **config["env_kwargs"]}
 
 
 def episode_duration_of(config: Mapping[str, Any]) -> float:
@@ -296,12 +296,13 @@ def default_config(algo: str, *, scenario: str = "thesis-acceptance", seed: int 
                    eval_seeds=EVAL_SEEDS, eval_scenario: str = "thesis-acceptance",
                    scenario_overrides: Mapping[str, Any] | None = None,
                    episode_seconds: float | None = None, structure: str | None = None,
-                   aero_dt: float | None = None) -> dict[str, Any]:
+                   aero_dt: float | None = None, dt: float | None = None) -> dict[str, Any]:
     """A complete run config (everything :func:`train` and :mod:`agents.policy` need), every value checked
     (``ValueError`` naming it). ``episode_seconds`` is the deprecated name of ``episode_duration``;
     ``structure`` the env's structural model (None: the turbine's default), always recorded: an agent is
     evaluated only on the structure it was trained on (:func:`agents.policy.trained_structure`); ``aero_dt``
-    the env's aerodynamic step (None: the structure's default), recorded as the step it resolves to."""
+    the env's aerodynamic step and ``dt`` its physics step (None: the structure's defaults), recorded as the
+    steps they resolve to."""
     if episode_seconds is not None:
         episode_duration = episode_seconds
     if algo not in ALGOS:
@@ -327,11 +328,12 @@ def default_config(algo: str, *, scenario: str = "thesis-acceptance", seed: int 
             hp[k] = v
     rw = {**RewardWeights().__dict__, **dict(reward_weights or {})}  # the env's defaults
     EnvConfig(scenario=scenario, episode_duration=episode_duration, max_ipc_deg=max_ipc_deg, reward_weights=rw,
-              structure=structure, aero_dt=aero_dt)
+              structure=structure, aero_dt=aero_dt, dt=dt)
     sim = SimConfig.for_turbine(get_scenario(scenario, scenario_overrides).turbine, structure=structure,
-                                aero_dt=aero_dt)
+                                aero_dt=aero_dt, dt=dt)
     structure = sim.structure
     aero_dt = round(sim.aero_steps * sim.dt, 12)
+    dt = round(sim.dt, 12)
     iface = {**DEFAULT_INTERFACE, **dict(interface or {})}
     probe = AgentInterface.from_config(1, 0.025, iface)
     return {
@@ -339,7 +341,8 @@ def default_config(algo: str, *, scenario: str = "thesis-acceptance", seed: int 
         "seed": int(seed), "env_seed": train_env_seed(seed), "n_envs": int(n_envs), "timesteps": int(timesteps),
         "episode_duration": float(episode_duration),
         "env_kwargs": {"control_mode": "ipc", "torque_control": "law", "max_ipc_deg": float(max_ipc_deg),
-                       "reward_weights": rw, "structure": structure, "aero_dt": aero_dt},
+                       "reward_weights": rw, "structure": structure, "aero_dt": aero_dt,
+                       "dt": dt},
         "interface": iface, "obs_names": list(probe.obs_names), "n_action": probe.n_action,
         "hyperparams": hp, "checkpoint_every": int(checkpoint_every), "eval_every": int(eval_every),
         "eval_seconds": float(eval_seconds), "eval_seeds": [int(s) for s in eval_seeds],

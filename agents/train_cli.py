@@ -93,6 +93,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--aero-dt", type=float, default=None,
                     help="aerodynamic step of the env [s] (default: the structure's, 5 ms modal, 1 ms hinge; the "
                          "shipped agents were trained with 0.001)")
+    ap.add_argument("--dt", type=float, default=None,
+                    help="physics step of the env [s] (default: the structure's, 5 ms modal, 1 ms hinge; the "
+                         "shipped agents were trained with 0.001)")
     ap.add_argument("--action-frame", choices=["mbc", "blade"], default="mbc",
                     help="agent actions as Coleman (tilt/yaw) axes or per blade")
     ap.add_argument("--no-integral-features", action="store_true",
@@ -137,7 +140,8 @@ def _config(a: argparse.Namespace):
         timesteps=a.timesteps, episode_duration=a.episode_duration, reward_weights=a.reward_weights, max_ipc_deg=a.max_ipc_deg,
         interface={"action_frame": a.action_frame, "integral_features": not a.no_integral_features},
         hyperparams=hp, checkpoint_every=a.checkpoint_every, eval_every=a.eval_every,
-        eval_seconds=a.eval_seconds, eval_scenario=a.eval_scenario, structure=a.structure, aero_dt=a.aero_dt)
+        eval_seconds=a.eval_seconds, eval_scenario=a.eval_scenario, structure=a.structure, aero_dt=a.aero_dt,
+        dt=a.dt)
 
 
 def _interrupted(e: Interrupted, a: argparse.Namespace) -> int:

@@ -1,27 +1,48 @@
 """The multi-rate kernel (``SimConfig.aero_dt``): bad input, defaults, differential tests and its accuracy
 against the aerodynamics at every 1 ms step (issue 10; the full 200 s figures: bench/bench_aero_dt.py)."""
+import dataclasses
+
 import numpy as np
 import pytest
 
 from wind_turbine_env import SimConfig, Simulator, WindConfig, load_turbine, trim
 from wind_turbine_env.evaluation.aero_rate import COMPARED, REFERENCE, compare_aero_rates, step_pairs
 from wind_turbine_env.params import ParameterError
-from wind_turbine_env.simulator import DEFAULT_AERO_DT, OUTPUT_INDEX as OI
+from wind_turbine_env.simulator import DEFAULT_AERO_DT, DEFAULT_DT, OUTPUT_INDEX as OI
 from wind_turbine_env.wind.realization import realize
 
 
-@pytest.mark.parametrize("aero_dt", [0.0013, 0.004, 0.0005, 0.05, "5 ms"])
-def test_bad_aero_dt_names_the_value(aero_dt):
-    with pytest.raises(ValueError, match=rf"^aero_dt = {aero_dt!r} s must be a whole multiple of dt = 0.001 s "
+@pytest.mark.parametrize("aero_dt, dt", [(0.0013, 0.001), (0.004, 0.001), (0.0005, 0.001), (0.05, 0.005),
+                                         ("5 ms", 0.005)])
+def test_bad_aero_dt_names_the_value(aero_dt, dt):
+    """The message names the physics step the default resolved to: 5 ms, or 1 ms for an aerodynamic step
+    that is no multiple of 5 ms."""
+    with pytest.raises(ValueError, match=rf"^aero_dt = {aero_dt!r} s must be a whole multiple of dt = {dt} s "
                                          r"that divides control_dt = 0.025 s$"):
         SimConfig(structure="modal", aero_dt=aero_dt)
 
 
+def test_default_physics_step_per_structure():
+    """5 ms on the modal structure (OpenFAST's DT in the decks), the thesis's 1 ms on the hinge model; an
+    aerodynamic step that is no multiple of 5 ms takes 1 ms; an explicit dt stays; replace keeps the resolved
+    step."""
+    assert DEFAULT_DT == {"modal": 0.005, "hinge": 0.001}
+    assert SimConfig().dt == SimConfig(structure="modal").dt == 0.005
+    assert SimConfig(structure="hinge").dt == 0.001
+    assert SimConfig(aero_dt=0.001).dt == 0.001 and SimConfig(aero_dt=0.001).aero_steps == 1
+    assert SimConfig(aero_dt=0.025).dt == 0.005 and SimConfig(aero_dt=0.025).aero_steps == 5
+    assert SimConfig(dt=0.001).dt == 0.001 and SimConfig(dt=0.001).aero_steps == 5
+    assert SimConfig(structure="hinge", aero_dt=0.005).dt == 0.001
+    assert dataclasses.replace(SimConfig(), threads=2).dt == 0.005
+    assert SimConfig().substeps == 5 and SimConfig(structure="hinge").substeps == 25
+
+
 def test_aero_steps_default_and_explicit():
-    assert SimConfig(structure="modal").aero_steps == round(DEFAULT_AERO_DT["modal"] / 0.001)
+    assert SimConfig(structure="modal").aero_steps * SimConfig(structure="modal").dt == DEFAULT_AERO_DT["modal"]
     assert SimConfig(structure="hinge").aero_steps == round(DEFAULT_AERO_DT["hinge"] / 0.001)
+    assert SimConfig(structure="modal", dt=0.001).aero_steps == round(DEFAULT_AERO_DT["modal"] / 0.001)
     assert SimConfig(structure="modal", aero_dt=0.001).aero_steps == 1
-    assert SimConfig(structure="modal", aero_dt=0.025).aero_steps == 25
+    assert SimConfig(structure="modal", dt=0.001, aero_dt=0.025).aero_steps == 25
     assert SimConfig(structure="hinge", dt=0.0005, aero_dt=0.0025).aero_steps == 5
     # the default fits other physics steps: the largest multiple not above the default (at least one step)
     # that divides 25 ms
@@ -49,7 +70,7 @@ def _sim(p, cfg, n, duration=6.0):
 
 @pytest.mark.parametrize("structure", ["modal", "hinge"])
 def test_multi_rate_batched_equals_single_and_differs_from_1ms(p, structure):
-    cfg = SimConfig(structure=structure, aero_dt=0.005)
+    cfg = SimConfig(structure=structure, dt=0.001, aero_dt=0.005)
     sim, st, pr, tr = _sim(p, cfg, 2)
     out = np.array([sim.step(st, pr, tr).copy() for _ in range(80)])
     one, st1, pr1, tr1 = _sim(p, cfg, 1)
@@ -65,12 +86,12 @@ def test_multi_rate_batched_equals_single_and_differs_from_1ms(p, structure):
 @pytest.mark.slow
 def test_5ms_aero_step_and_5ms_structure_step_within_0p3_percent_of_1ms():
     """turbulent-wake, fast-pid, one tuning seed, 60 s (the first 20 s discarded): yaw DEL, flap DEL, mean
-    power and max tip deflection with the default 5 ms aero steps, and with the structure also stepped every
-    5 ms (OpenFAST's DT in the decks), within 0.3 % of the 1 ms ones (the 200 s figures of both scenarios
-    and of lifted-rc: bench/bench_aero_dt.py, README)."""
+    power and max tip deflection with 5 ms aero steps on the 1 ms structure, and with the default (structure
+    also stepped every 5 ms, OpenFAST's DT in the decks), within 0.3 % of the 1 ms ones (the 200 s figures
+    of both scenarios and of lifted-rc: bench/bench_aero_dt.py, README)."""
     default = (SimConfig().dt, SimConfig().aero_steps * SimConfig().dt)
-    assert default == pytest.approx((0.001, 0.005))
-    pairs = [default, (0.005, 0.005)]
+    assert default == pytest.approx((0.005, 0.005))
+    pairs = [(0.001, 0.005), (0.005, 0.005)]
     (c,) = list(compare_aero_rates(["turbulent-wake"], ["fast-pid"], [100], pairs, duration=60.0, transient=20.0))
     for steps in pairs:
         rel = c.relative(steps)
@@ -120,7 +141,7 @@ def test_pitch_at_the_aero_step_centre_is_where_the_actuator_gets(p, ref_deg, st
     step, with the pitch the actuator reaches there: kernel._pitch_ahead(tau = k dt) equals k physics steps
     of kernel._actuators under the same held command (first order, rate limit, position limits)."""
     from wind_turbine_env.kernel import _actuators, _pitch_ahead
-    sim = Simulator(p, SimConfig(structure="modal", aero_dt=0.005), [realize(
+    sim = Simulator(p, SimConfig(structure="modal", dt=0.001, aero_dt=0.005), [realize(
         WindConfig(), np.random.default_rng(0), duration=2.0, rotor_radius=p.tip_radius, hub_height=p.hub_height)])
     geo = sim.model.geo
     beta = np.radians(np.array([[start_deg, start_deg + 0.5, start_deg - 0.5]]))

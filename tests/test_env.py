@@ -232,13 +232,26 @@ def test_bad_constructor_input():
         WindTurbineWakeEnv(aero_dt=0.004)
     with pytest.raises(ValueError, match=r"^aero_dt = 0.1 s is outside the allowed range \[1e-05, 0.05\]$"):
         WindTurbineWakeEnv(aero_dt=0.1)
+    with pytest.raises(ValueError, match=r"^control_dt = 0.025 s must be a whole multiple of dt = 0.002 s$"):
+        WindTurbineWakeEnv(dt=0.002)
+    with pytest.raises(ValueError, match=r"^aero_dt = 0.001 s must be a whole multiple of dt = 0.005 s that "
+                                         r"divides control_dt = 0.025 s$"):
+        WindTurbineWakeEnv(dt=0.005, aero_dt=0.001)
+    with pytest.raises(ValueError, match=r"^dt = 0.1 s is outside the allowed range \[1e-05, 0.05\]$"):
+        WindTurbineWakeEnv(dt=0.1)
 
 
-def test_aero_dt_default_and_explicit():
-    """The modal structure's aerodynamic step defaults to 5 ms; ``aero_dt`` picks another (1 ms: the thesis's)."""
-    assert WindTurbineWakeEnv(episode_duration=5.0).core.config.aero_steps == 5
-    assert WindTurbineWakeEnv(episode_duration=5.0, aero_dt=0.001).core.config.aero_steps == 1
-    assert WindTurbineWakeEnv(episode_duration=5.0, structure="hinge").core.config.aero_steps == 1
+def test_aero_dt_and_dt_default_and_explicit():
+    """The modal structure's aerodynamic and physics steps default to 5 ms; ``aero_dt`` picks another (1 ms:
+    the thesis's, for both), ``dt`` the physics step; the hinge model keeps 1 ms."""
+    cfg = WindTurbineWakeEnv(episode_duration=5.0).core.config
+    assert (cfg.dt, cfg.aero_steps) == (0.005, 1)
+    cfg = WindTurbineWakeEnv(episode_duration=5.0, aero_dt=0.001).core.config
+    assert (cfg.dt, cfg.aero_steps) == (0.001, 1)
+    cfg = WindTurbineWakeEnv(episode_duration=5.0, dt=0.001).core.config
+    assert (cfg.dt, cfg.aero_steps) == (0.001, 5)
+    cfg = WindTurbineWakeEnv(episode_duration=5.0, structure="hinge").core.config
+    assert (cfg.dt, cfg.aero_steps) == (0.001, 1)
 
 
 def test_human_render_mode_through_gym_make():

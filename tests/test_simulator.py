@@ -254,8 +254,10 @@ def test_bad_inputs(windpact):
         load_turbine(n_elements=12)
     with pytest.raises(ValueError, match="unknown aero model 'vortex'; valid: \\['blade-element', 'bem'\\]"):
         SimConfig(aero="vortex")
-    with pytest.raises(ValueError, match=r"control_dt = 0.0255 s must be a whole multiple of dt = 0.001 s"):
+    with pytest.raises(ValueError, match=r"control_dt = 0.0255 s must be a whole multiple of dt = 0.005 s"):
         SimConfig(control_dt=0.0255)
+    with pytest.raises(ValueError, match=r"control_dt = 0.0255 s must be a whole multiple of dt = 0.001 s"):
+        SimConfig(control_dt=0.0255, structure="hinge")
     with pytest.raises(ValueError, match="winds must hold at least one WindRealization"):
         Simulator(windpact, HINGE, [])
 

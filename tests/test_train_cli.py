@@ -48,6 +48,7 @@ TINY = '{"n_steps": 32, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"net_
     (["--structure", "beam"], r"argument --structure: invalid choice: 'beam' \(choose from '?hinge'?, '?modal'?\)"),
     (["--aero-dt", "0.004"], r"aero_dt = 0.004 s must be a whole multiple of dt = 0.001 s that divides "
                              r"control_dt = 0.025 s"),
+    (["--dt", "0.002"], r"control_dt = 0.025 s must be a whole multiple of dt = 0.002 s"),
     (["--set", "sensors=bogus"], r"scenario: sensors = 'bogus' is not valid; valid: \['ideal', 'realistic'\]"),
     (["--set", "nokey"], r"override 'nokey' must have the form KEY=VALUE"),
     (["--set", "env.structure=hinge"], r"--set env.structure: env arguments are train.py's own options"),
@@ -173,9 +174,23 @@ def test_aero_dt_reaches_the_run_config():
     assert sb3.default_config("ppo", structure="hinge")["env_kwargs"]["aero_dt"] == 0.001
     cfg = sb3.default_config("ppo", aero_dt=0.001)
     assert cfg["env_kwargs"]["aero_dt"] == 0.001 and sb3.env_kwargs_of(cfg)["aero_dt"] == 0.001
-    old = {**cfg, "env_kwargs": {k: v for k, v in cfg["env_kwargs"].items() if k != "aero_dt"}}
-    assert sb3.env_kwargs_of(old)["aero_dt"] == 0.001
+    old = {**cfg, "env_kwargs": {k: v for k, v in cfg["env_kwargs"].items() if k not in ("aero_dt", "dt")}}
+    assert sb3.env_kwargs_of(old)["aero_dt"] == 0.001 and sb3.env_kwargs_of(old)["dt"] == 0.001
     assert sb3.env_kwargs_of(sb3.default_config("ppo"))["aero_dt"] == 0.005
+
+
+def test_dt_reaches_the_run_config():
+    """``train.py --dt 0.001`` trains on the 1 ms structure step; without it the structure's default (5 ms
+    modal, 1 ms hinge), recorded; ``--aero-dt 0.001`` alone resolves to 1 ms for both."""
+    from agents.train_cli import parser
+
+    assert parser().parse_args(["--algo", "ppo", "--out", "x", "--dt", "0.001"]).dt == 0.001
+    assert sb3.default_config("ppo")["env_kwargs"]["dt"] == 0.005
+    assert sb3.default_config("ppo", structure="hinge")["env_kwargs"]["dt"] == 0.001
+    assert sb3.default_config("ppo", aero_dt=0.001)["env_kwargs"]["dt"] == 0.001
+    cfg = sb3.default_config("ppo", dt=0.001)
+    assert cfg["env_kwargs"]["dt"] == 0.001 and cfg["env_kwargs"]["aero_dt"] == 0.005
+    assert sb3.env_kwargs_of(cfg)["dt"] == 0.001
 
 
 def test_set_overrides_reach_training_and_evaluation_envs():

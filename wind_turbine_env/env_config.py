@@ -52,7 +52,9 @@ _MEANING = {
     "reward_weights": '``{"yaw_ref": 1e5, "pitch_rate": 0.1, "power": 10.0}`` (see Rewards)',
     "overspeed_limit_rpm": "rotor overspeed termination limit [rpm] (None: 1.3 x rated)",
     "aero": "aerodynamic model",
-    "dt": "physics step [s]",
+    "dt": "physics step [s] of structure, drivetrain and actuators; None: the structure's default (5 ms modal, "
+          "OpenFAST's DT of this turbine's decks; 1 ms hinge; :data:`~wind_turbine_env.simulator.DEFAULT_DT`), "
+          "or 1 ms where ``aero_dt`` is no whole multiple of that",
     "aero_dt": "aerodynamic step [s]: wind and BEM loads every ``aero_dt``, held in between (a whole multiple "
                "of ``dt`` that divides the 25 ms control step); None: the structure's default (5 ms modal, 1 ms "
                "hinge; :data:`~wind_turbine_env.simulator.DEFAULT_AERO_DT`)",
@@ -62,7 +64,7 @@ _MEANING = {
     "structure": "structural model: ``modal`` (ElastoDyn-type; yaw load YawBrMzp) or ``hinge`` (the thesis's; "
                  "aerodynamic yaw moment); None: the turbine's default (modal, hinge for ``thesis-2012``)",
 }
-_RANGE = {"max_ipc_deg": MAX_IPC_DEG, "episode_duration": EPISODE_DURATION, "dt": PHYSICS_DT}
+_RANGE = {"max_ipc_deg": MAX_IPC_DEG, "episode_duration": EPISODE_DURATION}
 
 
 @dataclass(frozen=True)
@@ -80,7 +82,7 @@ class EnvConfig:
     reward_weights: RewardWeights | Mapping[str, float] | None = None
     overspeed_limit_rpm: float | None = None
     aero: str = "bem"
-    dt: float = 0.001
+    dt: float | None = None
     aero_dt: float | None = None
     lidar: str | Mapping[str, Any] | None = None
     lidar_observations: bool = False
@@ -97,14 +99,17 @@ class EnvConfig:
         for k, q in _RANGE.items():
             object.__setattr__(self, k, q.check(k, getattr(self, k)))
         check_choice("aero model", self.aero, AERO_MODELS)
-        if self.aero_dt is not None:
-            object.__setattr__(self, "aero_dt", PHYSICS_DT.check("aero_dt", self.aero_dt))
-            try:  # a whole multiple of dt that divides the control step: SimConfig's rule and message
-                SimConfig(dt=self.dt, aero_dt=self.aero_dt)
-            except ValueError as e:
-                raise ParameterError(str(e)) from None
         if self.structure is not None:
             check_choice("structure", self.structure, STRUCTURES)
+        for k in ("dt", "aero_dt"):
+            if getattr(self, k) is not None:
+                object.__setattr__(self, k, PHYSICS_DT.check(k, getattr(self, k)))
+        if self.dt is not None or self.aero_dt is not None:
+            try:  # whole multiples of each other and of the control step: SimConfig's rules and messages (the
+                # turbine's default structure is checked again when the env builds its SimConfig)
+                SimConfig(structure=self.structure or "modal", dt=self.dt, aero_dt=self.aero_dt)
+            except ValueError as e:
+                raise ParameterError(str(e)) from None
         w = self.reward_weights
         if w is None:
             w = RewardWeights()

@@ -176,8 +176,11 @@ class TurbineBatch:
         self.params = p = load_turbine(self.scenario.turbine)
         self.model_error = self.scenario.model_error
         self.true_params = perturb(p, self.model_error.draw(np.random.default_rng(0)))  # fixed error or none
-        self.config = c.sim_config or SimConfig.for_turbine(self.scenario.turbine, aero=c.aero, dt=c.dt,
-                                                            aero_dt=c.aero_dt, structure=c.structure)
+        try:  # dt and aero_dt were checked on the modal structure; the turbine's default may be another
+            self.config = c.sim_config or SimConfig.for_turbine(self.scenario.turbine, aero=c.aero, dt=c.dt,
+                                                                aero_dt=c.aero_dt, structure=c.structure)
+        except ValueError as e:
+            raise ParameterError(str(e)) from None
         if self.config.structure == "modal" and not has_elastodyn(self.scenario.turbine):
             raise ParameterError(f"structure = 'modal' needs ElastoDyn data, which turbine "
                                  f"{self.scenario.turbine!r} has not; valid for it: ['hinge']")

@@ -46,6 +46,12 @@ STRUCTURES = tuple(YAW_LOAD_CHANNEL)
 #: acceptance metrics (bench/bench_aero_dt.py, README); 1 ms, the thesis's, on the hinge model (loads held from
 #: the step's start)
 DEFAULT_AERO_DT = {"hinge": 0.001, "modal": 0.005}
+#: default physics step [s] per structure (``SimConfig.dt = None``): 5 ms on the modal structure, the DT of
+#: OpenFAST's decks of this turbine (within 0.3 % of 1 ms in the acceptance metrics and the same OpenFAST
+#: validation cells, README); 1 ms, the thesis's, on the hinge model
+DEFAULT_DT = {"hinge": 0.001, "modal": 0.005}
+#: the thesis's physics step [s]: ``dt`` where ``SimConfig.aero_dt`` is no whole multiple of the default
+THESIS_DT = 0.001
 _STATE_FIELDS = KState._fields
 #: the largest ``SimConfig.threads``
 MAX_THREADS = 256
@@ -109,8 +115,11 @@ class DOFs:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Numerical set-up. ``dt`` physics step [s] (default 1 ms), ``control_dt`` [s] (default 25 ms, a whole
-    multiple of ``dt``), ``aero`` model name, BEM options (AeroDyn names: TipLoss, HubLoss, AIDrag/TIDrag).
+    """Numerical set-up. ``dt`` physics step [s] of structure, drivetrain and actuators (``None``:
+    :data:`DEFAULT_DT` of the structure, 5 ms modal and 1 ms hinge, or the thesis's 1 ms where ``aero_dt`` is
+    no whole multiple of that, so that ``aero_dt = 0.001`` alone is the thesis's set-up; resolved at
+    construction, so that ``dataclasses.replace`` keeps it), ``control_dt`` [s]
+    (default 25 ms, a whole multiple of ``dt``), ``aero`` model name, BEM options (AeroDyn names: TipLoss, HubLoss, AIDrag/TIDrag).
     ``skew_correction``: the Pitt/Peters skewed-wake correction of the BEM induction, as AeroDyn's
     Skew_Mod = 1 with SkewRedistr_Mod = 1 and the default SkewRedistrFactor 15 pi / 32 (legacy BEM_Mod = 1;
     on in the OpenFAST decks of this turbine), skew angle from the rotor-disk inflow (shaft tilt, yaw
@@ -130,7 +139,7 @@ class SimConfig:
     (serial): two threads step a batch 1.7x faster with a free core but 0.8-1.0x on the loaded shared
     machine (README); the hinge model always runs serial."""
 
-    dt: float = 0.001
+    dt: float | None = None
     control_dt: float = 0.025
     aero: str = "bem"
     dofs: DOFs = field(default_factory=DOFs)
@@ -157,6 +166,13 @@ class SimConfig:
         if not (isinstance(self.gravity, (int, float)) and 0.0 <= self.gravity <= 20.0):
             raise ValueError(f"gravity = {self.gravity!r} m/s^2 is outside the allowed range [0, 20] "
                              "(the modal structure's gravity; the hinge model has none)")
+        if self.dt is None:
+            dt = DEFAULT_DT[self.structure]
+            a = self.aero_dt
+            if isinstance(a, (int, float)) and not isinstance(a, bool) and not (
+                    round(a / dt) >= 1 and abs(a / dt - round(a / dt)) < 1e-9):
+                dt = THESIS_DT  # an aerodynamic step that is no multiple of the default: the thesis's step
+            object.__setattr__(self, "dt", dt)
         PHYSICS_DT.check("dt", self.dt)
         n = self.control_dt / self.dt
         if not (self.control_dt >= self.dt and abs(n - round(n)) < 1e-9):
