@@ -2,12 +2,12 @@
 deflection with the aerodynamics every ``aero_dt`` and the structure every ``dt`` against both at 1 ms, on
 the same winds.
 
-    python bench/bench_aero_dt.py [--duration 200] [--seeds 0 1] [--aero-dt 0.005] [--dt 0.001]
+    python bench/bench_aero_dt.py [--duration 200] [--seeds 0 1] [--aero-dt 0.005] [--dt 0.001 0.005]
         [--scenario thesis-acceptance turbulent-wake] [--policy fast-pid lifted-rc] [--structure modal]
         [--bem-extrapolate]
 
-Every pair (dt, aero_dt) of the two lists with aero_dt >= dt runs (``--dt 0.001 0.005``: the default
-multi-rate kernel and the structure at OpenFAST's 5 ms DT). Prints one line per run (relative differences
+Every pair (dt, aero_dt) of the two lists with aero_dt >= dt runs (the defaults: the multi-rate kernel, 5 ms
+aerodynamics on the 1 ms structure, and the default set-up, both at OpenFAST's 5 ms DT). Prints one line per run (relative differences
 in %, process CPU time of the episode against the 1 ms one), then the largest |difference| per pair against
 the 0.3 % target. Exit 0 when every difference is within the target, 1 otherwise, 2 on bad input.
 """
@@ -29,7 +29,7 @@ def main(argv=None) -> int:
     ap.add_argument("--transient", type=float, default=50.0)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--aero-dt", type=float, nargs="+", default=[0.005])
-    ap.add_argument("--dt", type=float, nargs="+", default=[0.001], help="physics (structure) steps [s]")
+    ap.add_argument("--dt", type=float, nargs="+", default=[0.001, 0.005], help="physics (structure) steps [s]")
     ap.add_argument("--scenario", nargs="+", default=["thesis-acceptance", "turbulent-wake"])
     ap.add_argument("--policy", nargs="+", default=["fast-pid", "lifted-rc"])
     ap.add_argument("--structure", default="modal")

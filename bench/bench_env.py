@@ -13,7 +13,12 @@ Python share: checks, sensors, supervisor, controller, observation, reward, info
 from __future__ import annotations
 
 import argparse
+import os
 import time
+
+# before numpy: OpenBLAS's idle threads spin after each call (the trim's), which adds their CPU time to
+# the process's and hides the kernel's (0.09 s in a 0.3 s run here)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
@@ -27,7 +32,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="thesis-acceptance")
     ap.add_argument("--resets", type=int, default=4)
     ap.add_argument("--reset-scenario", default="turbulent-wake")
-    ap.add_argument("--dt", type=float, default=None, help="physics (structure) step [s] (default the env's, 1 ms)")
+    ap.add_argument("--dt", type=float, default=None, help="physics (structure) step [s] (default the env's, 5 ms)")
     ap.add_argument("--split", action="store_true", help="CPU per step inside and outside the kernel call")
     a = ap.parse_args(argv)
     for k in ("steps", "num_envs"):

@@ -1,7 +1,7 @@
 """Real-time factor and peak memory of the simulator (issue 10 targets: single turbine >= 1,000x, batch of 64
 >= 1,800x aggregate), as ratios between aerodynamic steps measured in the same run.
 
-Set-up: 1 ms physics (``--dt``: the structure's step), 25 ms control, default ``bem`` aero, full wind field: power-law shear, tower
+Set-up: the default physics step (``--dt``: the structure's step), 25 ms control, default ``bem`` aero, full wind field: power-law shear, tower
 shadow, Kaimal turbulence (IEC class C) and a Gaussian wake sweeping +-25 m, trimmed start, commands
 held. Wind generation (once per episode) is timed apart from stepping. Each pair of ``--dt`` and ``--aero-dt`` with
 aero_dt >= dt (the first is the reference: 1 ms, the kernel of the single-rate code) runs the same winds;
@@ -19,6 +19,10 @@ import dataclasses
 import os
 import resource
 import time
+
+# before numpy: OpenBLAS's idle threads spin after each call (the trim's), which adds their CPU time to
+# the process's and hides the kernel's (0.09 s in a 0.3 s run here)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
@@ -68,7 +72,8 @@ def main(argv=None) -> int:
     ap.add_argument("--aero-dt", type=float, nargs="+", default=None,
                     help="aerodynamic steps [s], the first the reference (default: 1 ms and 5 ms)")
     ap.add_argument("--dt", type=float, nargs="+", default=None,
-                    help="physics (structure) steps [s] (default SimConfig's, 1 ms); every pair with aero_dt >= dt runs")
+                    help="physics (structure) steps [s] (default: 1 ms and SimConfig's, 5 ms); every pair with "
+                         "aero_dt >= dt runs")
     ap.add_argument("--bem-extrapolate", action="store_true", help="SimConfig.bem_extrapolate in every run")
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 0],
                     help="SimConfig.threads of the batch runs, 0 = automatic (None); the first the reference")
@@ -80,7 +85,7 @@ def main(argv=None) -> int:
         if not 0 <= t <= MAX_THREADS:
             ap.error(f"--threads = {t} is outside the allowed range [0, {MAX_THREADS}] (0: automatic)")
     p = load_turbine()
-    steps = step_pairs(a.dt or [SimConfig().dt], a.aero_dt or [0.001, 0.005])
+    steps = step_pairs(a.dt or [0.001, SimConfig().dt], a.aero_dt or [0.001, 0.005])
     cfgs = [SimConfig(structure=a.structure, dt=d, aero_dt=ad, bem_extrapolate=a.bem_extrapolate, threads=1)
             for d, ad in steps]
     op = trim(p, 15.0, config=cfgs[0])
