@@ -1,15 +1,20 @@
-"""Per-step cost of the two structure models side by side (issue 15 "Must hold": modal <= 1.5x hinge).
+"""Cost of the two structure models side by side (issue 15 "Must hold": modal <= 1.5x hinge), each at its
+default steps (modal 5 ms, hinge 1 ms), per millisecond of simulated time.
 
 Same turbine, wind (shear, tower shadow, Kaimal turbulence, sweeping Gaussian wake), trimmed start and
 commands for both; the models alternate ``--repeats`` times in one process and the best wall and CPU
-times per turbine step are compared.
+times per simulated millisecond (one 1 ms step of the hinge model) are compared.
 
     python bench/bench_structure.py [--duration 60] [--repeats 3]
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
+
+# before numpy: OpenBLAS's idle threads spin after each call (the trim's) and count as process CPU
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
@@ -41,11 +46,12 @@ def main(argv=None) -> int:
                 sim.step(st, pr, tr)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             if rep > 0:
-                n = steps * sim.config.substeps
+                n = a.duration * 1e3  # simulated milliseconds
                 b = best.setdefault(structure, [np.inf, np.inf])
                 b[0], b[1] = min(b[0], wall / n * 1e6), min(b[1], cpu / n * 1e6)
     for s, (wl, cp) in best.items():
-        print(f"{s:6s}: {wl:6.2f} us wall, {cp:6.2f} us CPU per 1 ms turbine step (best of {a.repeats})")
+        print(f"{s:6s}: {wl:6.2f} us wall, {cp:6.2f} us CPU per simulated ms, one turbine, dt {SimConfig(structure=s).dt * 1e3:g} ms "
+              f"(best of {a.repeats})")
     print(f"modal / hinge: {best['modal'][0] / best['hinge'][0]:.2f}x wall, "
           f"{best['modal'][1] / best['hinge'][1]:.2f}x CPU (target <= 1.5x)")
     return 0
