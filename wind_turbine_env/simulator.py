@@ -47,8 +47,10 @@ STRUCTURES = tuple(YAW_LOAD_CHANNEL)
 #: the step's start)
 DEFAULT_AERO_DT = {"hinge": 0.001, "modal": 0.005}
 #: default physics step [s] per structure (``SimConfig.dt = None``): 5 ms on the modal structure, the DT of
-#: OpenFAST's decks of this turbine (within 0.3 % of 1 ms in the acceptance metrics and the same OpenFAST
-#: validation cells, README); 1 ms, the thesis's, on the hinge model
+#: FAST's and OpenFAST's decks of this turbine (FAST v7 certification Test13, the r-test decks; the thesis's
+#: 1 ms, sec. 16.7, "taken directly from the FAST code", is not what those decks use), within 0.3 % of 1 ms in
+#: the acceptance metrics and with the same OpenFAST validation cells (README); 1 ms, the thesis's, on the
+#: hinge model
 DEFAULT_DT = {"hinge": 0.001, "modal": 0.005}
 #: the thesis's physics step [s]: ``dt`` where ``SimConfig.aero_dt`` is no whole multiple of the default
 THESIS_DT = 0.001
