@@ -59,12 +59,12 @@ def feedforward_gain(turbine: str, wind_speed: float, structure: str = "modal") 
     from wind_turbine_env.simulator import SimConfig
     from wind_turbine_env.turbine import load_turbine
 
-    from .lifted_rc import cache_path
+    from .lifted_rc import cache_path, load_cached, save_cached
 
     key = {"turbine": turbine, "wind": round(float(wind_speed), 1), "structure": structure, "fmt": 1}
     path = cache_path("lidar_ipc_gain", key, turbine)
-    if path.is_file():
-        z = np.load(path)
+    z = load_cached(path)
+    if z is not None:
         return float(z["mag"]), float(z["arg"])
     p = load_turbine(turbine)
     cfg = SimConfig.for_turbine(turbine, structure=structure)
@@ -81,11 +81,7 @@ def feedforward_gain(turbine: str, wind_speed: float, structure: str = "modal") 
     g_pitch = sum(G[0, names.index(f"pitch_ref{l + 1}")] * ph[l] for l in range(3))
     c = -g_wind / g_pitch
     mag, arg = float(abs(c)), float(np.angle(c))
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, mag=mag, arg=arg)
-    except OSError:
-        pass
+    save_cached(path, mag=mag, arg=arg)
     return mag, arg
 
 

@@ -59,7 +59,9 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import tempfile
 import time
+import zipfile
 from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 
@@ -349,8 +351,9 @@ def design(opts: DesignOptions | None = None, *, cache: bool = True, **kw) -> Li
     if opts.structure is None:  # resolved, so that the default and its name share one design
         opts = replace(opts, structure=design_config(opts.turbine, opts).structure)
     path = _cache_path(opts)
-    if cache and path.is_file():
-        return _load(path, opts)
+    z = load_cached(path) if cache else None
+    if z is not None:
+        return _load(path, z, opts)
     t0 = time.perf_counter()
     p = load_turbine(opts.turbine)
     N = int(round((2 * np.pi / 3) / (p.rated_rotor_speed * opts.control_dt)))
@@ -495,6 +498,37 @@ def cache_path(prefix: str, key: dict, turbine: str = "windpact-1.5mw") -> Path:
     return root / f"{prefix}_{h[:16]}.npz"
 
 
+def save_cached(path: Path, **arrays) -> None:
+    """Write a cache file whole or not at all: to a temporary file of its own in the same folder, then
+    renamed onto ``path``, so that a reader (another worker of a ``--jobs`` run) never sees it half-written
+    and concurrent writers of one key each rename a whole file. A read-only cache folder leaves the result
+    uncached."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}-", suffix=".npz")
+        os.close(fd)
+        try:
+            np.savez(tmp, **arrays)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+    except OSError:
+        pass
+
+
+def load_cached(path: Path) -> dict[str, np.ndarray] | None:
+    """The arrays of a cache file, or None where there is none or it cannot be read whole (e.g. one left
+    half-written by an older writer): the caller then recomputes and rewrites it."""
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+        return None
+
+
 def _cache_path(opts: DesignOptions) -> Path:
     key = asdict(opts)
     if key["measurement_delay"] == 0:  # the key of the designs before the option existed
@@ -506,18 +540,11 @@ _ARRAYS = ("F", "Gp", "H", "J", "Fr", "Gr", "Hr", "hsv", "hsv_reduced", "control
 
 
 def _save(path: Path, d: LiftedRCDesign) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, **{k: getattr(d, k) for k in _ARRAYS}, N=d.N, l=d.l, observable=d.observable,
-                 controllable=d.controllable, radius=d.closed_loop_radius, design_time=d.design_time)
-        os.replace(tmp, path)
-    except OSError:
-        pass  # a read-only home: the design is simply not cached
+    save_cached(path, **{k: getattr(d, k) for k in _ARRAYS}, N=d.N, l=d.l, observable=d.observable,
+                controllable=d.controllable, radius=d.closed_loop_radius, design_time=d.design_time)
 
 
-def _load(path: Path, opts: DesignOptions) -> LiftedRCDesign:
-    z = np.load(path)
+def _load(path: Path, z: dict[str, np.ndarray], opts: DesignOptions) -> LiftedRCDesign:
     return LiftedRCDesign(opts, int(z["N"]), int(z["l"]), *(z[k] for k in _ARRAYS[:-1]),
                           bool(z["observable"]), bool(z["controllable"]), z["L"], float(z["radius"]),
                           float(z["design_time"]), {"cached": str(path)})

@@ -24,7 +24,7 @@ import numpy as np
 
 from wind_turbine_env.env import WindTurbineWakeEnv
 
-from .lifted_rc import LiftedRCPolicy, cache_path, design
+from .lifted_rc import LiftedRCPolicy, cache_path, design, load_cached, save_cached
 
 GRID = tuple(float(v) for v in np.arange(-35.0, 35.01, 2.5))
 
@@ -85,8 +85,8 @@ def oracle_table(*, grid=GRID, wind_speed: float = 15.0, max_deg: float = 5.0, r
     (n, N) [N m], predicted residuals (n, N) [N m])."""
     key = {"grid": list(grid), "wind": wind_speed, "max": max_deg, "rate": rate_deg_s}
     path = cache_path("oracle", key)
-    if cache and path.is_file():
-        z = np.load(path)
+    z = load_cached(path) if cache else None
+    if z is not None:
         return z["grid"], z["f"], z["d"], z["r"]
     d = design(wind_speed=wind_speed)
     N = d.N
@@ -105,11 +105,7 @@ def oracle_table(*, grid=GRID, wind_speed: float = 15.0, max_deg: float = 5.0, r
         rs.append((ds + M @ f[lifted]) * d.options.yaw_ref)
     fs, rs = np.array(fs), np.array(rs)
     if cache:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            np.savez(path, grid=np.array(grid), f=fs, d=dist, r=rs)
-        except OSError:
-            pass
+        save_cached(path, grid=np.array(grid), f=fs, d=dist, r=rs)
     return np.array(grid), fs, dist, rs
 
 

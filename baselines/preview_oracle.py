@@ -53,7 +53,7 @@ from wind_turbine_env.simulator import OUTPUT_INDEX as O, SimConfig
 from wind_turbine_env.trim import TrimError
 from wind_turbine_env.turbine import load_turbine
 
-from .lifted_rc import cache_path, collective_loop
+from .lifted_rc import cache_path, collective_loop, load_cached, save_cached
 
 #: the tilt load beside each structure's yaw load (:data:`wind_turbine_env.layout.YAW_LOAD_CHANNEL`): the
 #: yaw-bearing tilt moment on the modal model, the aerodynamic rotor tilt moment on the hinge model
@@ -104,8 +104,8 @@ def periodic_model(turbine: str = "windpact-1.5mw", wind_speed: float = 15.0, sh
     p = load_turbine(turbine)
     cfg, N, path = _model_setup(turbine, wind_speed, shear, control_dt, structure)
     outputs = model_outputs(cfg)
-    if cache and path.is_file():
-        z = np.load(path)
+    z = load_cached(path) if cache else None
+    if z is not None:
         return PeriodicModel(z["A"], z["B"], z["C"], N, float(wind_speed), shear, float(z["pitch"]), cfg.structure)
     az = np.arange(N) * (2 * np.pi / 3) / N
     try:
@@ -125,11 +125,7 @@ def periodic_model(turbine: str = "windpact-1.5mw", wind_speed: float = 15.0, sh
             Cf[s * N + m] = C[m] @ Ps
         Ps, Pus = P @ Ps, Pu @ Pus
     if cache:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            np.savez(path, A=Af, B=Bf, C=Cf, pitch=float(models[0].op.trim.pitch))
-        except OSError:
-            pass
+        save_cached(path, A=Af, B=Bf, C=Cf, pitch=float(models[0].op.trim.pitch))
     return PeriodicModel(Af, Bf, Cf, N, float(wind_speed), shear, float(models[0].op.trim.pitch), cfg.structure)
 
 

@@ -76,6 +76,39 @@ def test_cache_round_trip(d):
     assert d2.extra.get("cached") and np.array_equal(d2.L, d.L) and d2.N == d.N
 
 
+def test_a_truncated_cache_file_is_recomputed_not_an_error(tmp_path, monkeypatch):
+    """A cache file another worker left half-written (an empty file here) reads as no cache: the result is
+    computed again, the same, and the file rewritten whole (the lidar feedforward gain, the cheapest cached
+    result; the RC design, the oracles' models and the gain share load_cached / save_cached)."""
+    from baselines.lidar_ipc import feedforward_gain
+    monkeypatch.setenv("WTW_CACHE", str(tmp_path))
+    g = feedforward_gain("windpact-1.5mw", 15.0)
+    (path,) = tmp_path.glob("lidar_ipc_gain_*.npz")
+    path.write_bytes(b"")
+    assert feedforward_gain("windpact-1.5mw", 15.0) == g
+    assert [p.name for p in tmp_path.iterdir()] == [path.name] and path.stat().st_size > 0
+
+
+def test_cache_files_are_written_whole(tmp_path):
+    """save_cached writes through a temporary file of its own and renames it: the folder holds the one
+    file, which load_cached reads back; an empty, truncated or missing file reads as None."""
+    from baselines.lifted_rc import load_cached, save_cached
+    path = tmp_path / "c" / "x_0123.npz"
+    save_cached(path, a=np.arange(3.0), n=7)
+    assert sorted(p.name for p in path.parent.iterdir()) == ["x_0123.npz"]
+    z = load_cached(path)
+    assert np.array_equal(z["a"], np.arange(3.0)) and int(z["n"]) == 7
+    whole = path.read_bytes()
+    for bad in (b"", whole[: len(whole) // 2]):
+        path.write_bytes(bad)
+        assert load_cached(path) is None
+    assert load_cached(tmp_path / "none.npz") is None
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    save_cached(blocked / "y.npz", a=np.zeros(1))  # a cache folder that cannot be made: not cached, no error
+    assert blocked.read_text() == ""
+
+
 @pytest.mark.slow  # RC design
 def test_lifted_model_predicts_the_simulator(d):
     """A cyclic pitch profile of 0.5 deg over the blade azimuth: the steady periodic yaw moment change
