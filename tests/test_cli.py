@@ -80,6 +80,9 @@ def test_aggregate_combines_damage():
     (["--set", "mean_speeds=[12, 30]"], r"mean_speeds\[1\] = 30 m/s is outside the allowed range \[3, 25\]"),
     (["--set", "env.aero=vortex"], r"--set: unknown aero model 'vortex'; valid"),
     (["--set", "env.dt=true"], r"--set env.dt = True must be a number \[s\]"),
+    (["--set", "env.dt=0.002"], r"--set env.dt = 0.002 s must divide the 25 ms control step a whole number of times"),
+    (["--set", "env.dt=0.005", "--set", "env.aero_dt=0.001"],
+     r"--set env.aero_dt = 0.001 s must be a whole multiple of dt = 0.005 s that divides control_dt = 0.025 s"),
     (["--set", "env.aero_dt=0.004"], r"--set env.aero_dt = 0.004 s must be a whole multiple of dt = 0.001 s "
                                      r"that divides control_dt = 0.025 s"),
     (["--set", "env.structure=beam"], r"--set: unknown structure 'beam'; valid: \['hinge', 'modal'\]"),

@@ -232,7 +232,7 @@ def test_bad_constructor_input():
         WindTurbineWakeEnv(aero_dt=0.004)
     with pytest.raises(ValueError, match=r"^aero_dt = 0.1 s is outside the allowed range \[1e-05, 0.05\]$"):
         WindTurbineWakeEnv(aero_dt=0.1)
-    with pytest.raises(ValueError, match=r"^control_dt = 0.025 s must be a whole multiple of dt = 0.002 s$"):
+    with pytest.raises(ValueError, match=r"^dt = 0.002 s must divide the 25 ms control step a whole number of times$"):
         WindTurbineWakeEnv(dt=0.002)
     with pytest.raises(ValueError, match=r"^aero_dt = 0.001 s must be a whole multiple of dt = 0.005 s that "
                                          r"divides control_dt = 0.025 s$"):

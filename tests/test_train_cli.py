@@ -48,7 +48,7 @@ TINY = '{"n_steps": 32, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"net_
     (["--structure", "beam"], r"argument --structure: invalid choice: 'beam' \(choose from '?hinge'?, '?modal'?\)"),
     (["--aero-dt", "0.004"], r"aero_dt = 0.004 s must be a whole multiple of dt = 0.001 s that divides "
                              r"control_dt = 0.025 s"),
-    (["--dt", "0.002"], r"control_dt = 0.025 s must be a whole multiple of dt = 0.002 s"),
+    (["--dt", "0.002"], r"dt = 0.002 s must divide the 25 ms control step a whole number of times"),
     (["--set", "sensors=bogus"], r"scenario: sensors = 'bogus' is not valid; valid: \['ideal', 'realistic'\]"),
     (["--set", "nokey"], r"override 'nokey' must have the form KEY=VALUE"),
     (["--set", "env.structure=hinge"], r"--set env.structure: env arguments are train.py's own options"),

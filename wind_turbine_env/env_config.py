@@ -104,6 +104,11 @@ class EnvConfig:
         for k in ("dt", "aero_dt"):
             if getattr(self, k) is not None:
                 object.__setattr__(self, k, PHYSICS_DT.check(k, getattr(self, k)))
+        if self.dt is not None:  # named as the env argument, not as SimConfig's control step
+            n = SimConfig.control_dt / self.dt  # the env's control step (SimConfig's default)
+            if not (n >= 1.0 and abs(n - round(n)) < 1e-9):
+                raise ParameterError(f"dt = {self.dt!r} s must divide the {SimConfig.control_dt * 1e3:g} ms control "
+                                     "step a whole number of times")
         if self.dt is not None or self.aero_dt is not None:
             try:  # whole multiples of each other and of the control step: SimConfig's rules and messages (the
                 # turbine's default structure is checked again when the env builds its SimConfig)
