@@ -2,7 +2,8 @@
 single env, >= 40,000 aggregate in the 16-env vector env, a turbulent-wake reset <= 50 ms per turbine).
 
     python bench/bench_env.py [--steps 8000] [--num-envs 16] [--scenario thesis-acceptance]
-                              [--resets 4] [--reset-scenario turbulent-wake] [--dt 0.001] [--split]
+                              [--resets 4] [--reset-scenario turbulent-wake] [--dt 0.001] [--threads 1]
+                              [--split]
 
 Prints wall and process-CPU rates (the CPU figure is less slowed by other processes on a shared machine),
 then the warm reset (wind field, trim from its cache, state; after two resets that load everything)
@@ -33,6 +34,8 @@ def main(argv=None) -> int:
     ap.add_argument("--resets", type=int, default=4)
     ap.add_argument("--reset-scenario", default="turbulent-wake")
     ap.add_argument("--dt", type=float, default=None, help="physics (structure) step [s] (default the env's, 5 ms)")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="SimConfig.threads of the vector env's batch (default 1, serial)")
     ap.add_argument("--split", action="store_true", help="CPU per step inside and outside the kernel call")
     a = ap.parse_args(argv)
     for k in ("steps", "num_envs"):
@@ -40,6 +43,9 @@ def main(argv=None) -> int:
             ap.error(f"--{k.replace('_', '-')} = {getattr(a, k)} must be >= 1")
     if a.resets < 0:
         ap.error(f"--resets = {a.resets} must be >= 0")
+    from wind_turbine_env.simulator import MAX_THREADS
+    if not 1 <= a.threads <= MAX_THREADS:
+        ap.error(f"--threads = {a.threads} is outside the allowed range [1, {MAX_THREADS}]")
     kw = {}
     if a.dt is not None:
         from wind_turbine_env.simulator import SimConfig
@@ -55,11 +61,11 @@ def main(argv=None) -> int:
 
     kernel_cpu = [0.0]
     if a.split:  # a CPU timer around the one kernel call of Simulator (both structures)
-        def timed(fn):
+        def timed(fn):  # the calling thread's CPU: with --threads each pool thread adds its own share
             def call(*args):
-                c = time.process_time()
+                c = time.thread_time()
                 fn(*args)
-                kernel_cpu[0] += time.process_time() - c
+                kernel_cpu[0] += time.thread_time() - c
             return call
         kernel.advance, modal_kernel.advance_modal = timed(kernel.advance), timed(modal_kernel.advance_modal)
 
@@ -82,7 +88,12 @@ def main(argv=None) -> int:
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     print(f"single env, fast-pid: {a.steps / wall:8.0f} steps/s wall ({a.steps * 0.025 / wall:5.0f}x real time), "
           f"{a.steps / cpu:8.0f} steps/s CPU" + split(cpu, a.steps))
-    venv = gym.make_vec("WindTurbineWake-v0", num_envs=a.num_envs, scenario=a.scenario, **kw)
+    vkw = dict(kw)
+    if a.threads != 1:  # the vector env's batch stepped by threads (the env arguments' SimConfig otherwise)
+        from wind_turbine_env.scenarios import get_scenario
+        from wind_turbine_env.simulator import SimConfig
+        vkw = {"sim_config": SimConfig.for_turbine(get_scenario(a.scenario).turbine, threads=a.threads, **kw)}
+    venv = gym.make_vec("WindTurbineWake-v0", num_envs=a.num_envs, scenario=a.scenario, **vkw)
     venv.reset(seed=0)
     z = np.zeros((a.num_envs, 3), np.float32)
     for _ in range(20):
@@ -94,7 +105,8 @@ def main(argv=None) -> int:
         venv.step(z)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     tot = n * a.num_envs
-    print(f"vector env x{a.num_envs}:   {tot / wall:8.0f} steps/s wall (aggregate), {tot / cpu:8.0f} steps/s CPU"
+    print(f"vector env x{a.num_envs}, {venv.unwrapped.core.sim.threads} thread(s): {tot / wall:8.0f} steps/s wall "
+          f"(aggregate), {tot / cpu:8.0f} steps/s CPU"
           + split(cpu, n))
     if a.resets > 0:
         env = gym.make("WindTurbineWake-v0", scenario=a.reset_scenario, **kw)

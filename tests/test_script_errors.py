@@ -18,6 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
                  marks=pytest.mark.slow),
     pytest.param("bench/bench_env.py", ["--num-envs", "0"], "bench_env.py: error: --num-envs = 0 must be >= 1",
                  marks=pytest.mark.slow),
+    pytest.param("bench/bench_env.py", ["--threads", "0"],
+                 "bench_env.py: error: --threads = 0 is outside the allowed range [1, 256]", marks=pytest.mark.slow),
     pytest.param("bench/bench_env.py", ["--dt", "0.002"],
                  "bench_env.py: error: control_dt = 0.025 s must be a whole multiple of dt = 0.002 s", marks=pytest.mark.slow),
     pytest.param("bench/bench_simulator.py", ["--dt", "0.0025", "--aero-dt", "0.004"],
