@@ -59,7 +59,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import time
 import zipfile
 from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
@@ -70,6 +69,7 @@ import numpy as np
 
 import wind_turbine_env
 from wind_turbine_env.controller import FastPitchController, FastPitchParams
+from wind_turbine_env.evaluation.cmdline import atomic_write
 from wind_turbine_env.linearize import INPUT_NAMES, WIND_RANGE, blade_shift_permutation, linearize_azimuths
 from wind_turbine_env.trim import TrimError
 from wind_turbine_env.sensors import BladeLoadMonitor
@@ -499,20 +499,12 @@ def cache_path(prefix: str, key: dict, turbine: str = "windpact-1.5mw") -> Path:
 
 
 def save_cached(path: Path, **arrays) -> None:
-    """Write a cache file whole or not at all: to a temporary file of its own in the same folder, then
-    renamed onto ``path``, so that a reader (another worker of a ``--jobs`` run) never sees it half-written
-    and concurrent writers of one key each rename a whole file. A read-only cache folder leaves the result
-    uncached."""
+    """Write a cache file whole or not at all (:func:`~wind_turbine_env.evaluation.cmdline.atomic_write`: a
+    temporary file of its own, renamed), so that a reader (another worker of a ``--jobs`` run) never sees it
+    half-written and concurrent writers of one key each rename a whole file. A cache folder that cannot be
+    written leaves the result uncached."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}-", suffix=".npz")
-        os.close(fd)
-        try:
-            np.savez(tmp, **arrays)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        atomic_write(path, lambda tmp: np.savez(tmp, **arrays))
     except OSError:
         pass
 
