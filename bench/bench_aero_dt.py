@@ -6,10 +6,11 @@ the same winds.
         [--scenario thesis-acceptance turbulent-wake] [--policy fast-pid lifted-rc] [--structure modal]
         [--bem-extrapolate]
 
-Every pair (dt, aero_dt) of the two lists with aero_dt >= dt runs (the defaults: the multi-rate kernel, 5 ms
-aerodynamics on the 1 ms structure, and the default set-up, both at OpenFAST's 5 ms DT). Prints one line per run (relative differences
-in %, process CPU time of the episode against the 1 ms one), then the largest |difference| per pair against
-the 0.3 % target. Exit 0 when every difference is within the target, 1 otherwise, 2 on bad input.
+Every pair (dt, aero_dt) of the two lists with aero_dt >= dt runs (by default the multi-rate kernel, 5 ms
+aerodynamics on the 1 ms structure, and the default set-up, both at OpenFAST's 5 ms DT). Prints one line per
+run (relative differences in %, process CPU time of the episode against the 1 ms one), then the largest
+|difference| per pair against the 0.3 % target. Exit 0 when every difference is within the target, 1
+otherwise, 2 on bad input.
 """
 from __future__ import annotations
 

@@ -1,17 +1,17 @@
 """Real-time factor and peak memory of the simulator (issue 10 targets: single turbine >= 1,000x, batch of 64
 >= 1,800x aggregate), as ratios between aerodynamic steps measured in the same run.
 
-Set-up: the default physics step (``--dt``: the structure's step), 25 ms control, default ``bem`` aero, full wind field: power-law shear, tower
-shadow, Kaimal turbulence (IEC class C) and a Gaussian wake sweeping +-25 m, trimmed start, commands
-held. Wind generation (once per episode) is timed apart from stepping. Each pair of ``--dt`` and ``--aero-dt`` with
-aero_dt >= dt (the first is the reference: 1 ms, the kernel of the single-rate code) runs the same winds;
-the ratios are CPU-time ratios.
+Set-up: the structure's physics step (``--dt``), 25 ms control, default ``bem`` aero, full wind field:
+power-law shear, tower shadow, Kaimal turbulence (IEC class C) and a Gaussian wake sweeping +-25 m, trimmed
+start, commands held. Wind generation (once per episode) is timed apart from stepping. Each pair of
+``--dt`` and ``--aero-dt`` with aero_dt >= dt (the first is the reference: by default 1 ms for both, the
+kernel of the single-rate code) runs the same winds; the ratios are CPU-time ratios.
 The batch runs once per ``--threads`` (``SimConfig.threads``, 0 = automatic; the first is the reference),
 ``--repeat`` times in turn on the same winds: the wall-clock ratio is what the threads buy, the CPU ratio
 their overhead (both medians of the paired repeats).
 
-    python bench/bench_simulator.py [--duration 600] [--batch 64] [--structure modal] [--aero-dt 0.001 0.005] [--dt 0.001]
-        [--bem-extrapolate] [--threads 1 0] [--repeat 1]
+    python bench/bench_simulator.py [--duration 600] [--batch 64] [--structure modal] [--aero-dt 0.001 0.005]
+        [--dt 0.001 0.005] [--bem-extrapolate] [--threads 1 0] [--repeat 1]
 """
 from __future__ import annotations
 
@@ -70,7 +70,7 @@ def main(argv=None) -> int:
                     help="simulate only this long with the batch (winds still generated for --duration)")
     ap.add_argument("--structure", default=SimConfig().structure)
     ap.add_argument("--aero-dt", type=float, nargs="+", default=None,
-                    help="aerodynamic steps [s], the first the reference (default: 1 ms and 5 ms)")
+                    help="aerodynamic steps [s] (default: 1 ms and 5 ms); the first pair is the reference")
     ap.add_argument("--dt", type=float, nargs="+", default=None,
                     help="physics (structure) steps [s] (default: 1 ms and SimConfig's, 5 ms); every pair with "
                          "aero_dt >= dt runs")

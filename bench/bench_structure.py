@@ -50,7 +50,8 @@ def main(argv=None) -> int:
                 b = best.setdefault(structure, [np.inf, np.inf])
                 b[0], b[1] = min(b[0], wall / n * 1e6), min(b[1], cpu / n * 1e6)
     for s, (wl, cp) in best.items():
-        print(f"{s:6s}: {wl:6.2f} us wall, {cp:6.2f} us CPU per simulated ms, one turbine, dt {SimConfig(structure=s).dt * 1e3:g} ms "
+        dt_ms = SimConfig(structure=s).dt * 1e3
+        print(f"{s:6s}: {wl:6.2f} us wall, {cp:6.2f} us CPU per simulated ms, one turbine, dt {dt_ms:g} ms "
               f"(best of {a.repeats})")
     print(f"modal / hinge: {best['modal'][0] / best['hinge'][0]:.2f}x wall, "
           f"{best['modal'][1] / best['hinge'][1]:.2f}x CPU (target <= 1.5x)")

@@ -121,7 +121,8 @@ class SimConfig:
     :data:`DEFAULT_DT` of the structure, 5 ms modal and 1 ms hinge, or the thesis's 1 ms where ``aero_dt`` is
     no whole multiple of that, so that ``aero_dt = 0.001`` alone is the thesis's set-up; resolved at
     construction, so that ``dataclasses.replace`` keeps it), ``control_dt`` [s]
-    (default 25 ms, a whole multiple of ``dt``), ``aero`` model name, BEM options (AeroDyn names: TipLoss, HubLoss, AIDrag/TIDrag).
+    (default 25 ms, a whole multiple of ``dt``), ``aero`` model name, BEM options (AeroDyn names: TipLoss,
+    HubLoss, AIDrag/TIDrag).
     ``skew_correction``: the Pitt/Peters skewed-wake correction of the BEM induction, as AeroDyn's
     Skew_Mod = 1 with SkewRedistr_Mod = 1 and the default SkewRedistrFactor 15 pi / 32 (legacy BEM_Mod = 1;
     on in the OpenFAST decks of this turbine), skew angle from the rotor-disk inflow (shaft tilt, yaw
