@@ -177,6 +177,26 @@ def test_same_seed_same_result_bit_for_bit(windpact, op15):
     np.testing.assert_array_equal(recs[0], recs[1])
 
 
+def test_state_field_reassigned_is_the_one_stepped(windpact, op15):
+    """SimState keeps the tuple of its arrays for the kernel call; assigning a field another array must
+    drop it (the kernel then steps the new array), and copies and pickles carry no stale tuple."""
+    import pickle
+    sim = make_sim(windpact, [WindConfig()], duration=10.0)
+    st = start(sim, op15)
+    kt = st.kernel_tuple()
+    assert st.kernel_tuple() is kt and all(a is b for a, b in zip(kt, st.kernel()))
+    fresh = start(sim, op15)
+    run1(sim, fresh, op15.pitch, op15.gen_torque, 3)
+    old_x = st.x
+    st.x = fresh.x.copy()
+    assert st.kernel_tuple()[0] is st.x
+    run1(sim, st, op15.pitch, op15.gen_torque, 1)
+    assert not np.array_equal(st.x, fresh.x) and np.array_equal(old_x, start(sim, op15).x)
+    back = pickle.loads(pickle.dumps(st))
+    assert "_kernel_t" not in back.__dict__ and back.kernel_tuple()[0] is back.x
+    np.testing.assert_array_equal(back.x, st.x)
+
+
 @pytest.mark.slow  # runs at several dt
 def test_step_size_convergence(windpact, op15):
     """1 ms and 0.5 ms physics steps agree to 0.5 % over a 30 s run in the thesis wind."""

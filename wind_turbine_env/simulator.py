@@ -55,6 +55,7 @@ DEFAULT_DT = {"hinge": 0.001, "modal": 0.005}
 #: the thesis's physics step [s]: ``dt`` where ``SimConfig.aero_dt`` is no whole multiple of the default
 THESIS_DT = 0.001
 _STATE_FIELDS = KState._fields
+_STATE_FIELD_SET = frozenset(_STATE_FIELDS)
 #: the largest ``SimConfig.threads``
 MAX_THREADS = 256
 #: turbines per thread below which ``SimConfig(threads=None)`` adds no thread: 16 turbines in two threads
@@ -260,7 +261,26 @@ class SimState:
 
     def kernel(self) -> KState:
         """The arrays as the kernel's :class:`~wind_turbine_env.layout.KState` group (views, no copy)."""
-        return KState(*(getattr(self, f) for f in _STATE_FIELDS))
+        return KState(*self.kernel_tuple())
+
+    def kernel_tuple(self) -> tuple:
+        """:meth:`kernel` as the plain tuple the kernel call takes, built once and kept until a field is
+        assigned another array (writes into the arrays keep it valid)."""
+        kt = self.__dict__.get("_kernel_t")
+        if kt is None:
+            kt = tuple(getattr(self, f) for f in _STATE_FIELDS)
+            object.__setattr__(self, "_kernel_t", kt)
+        return kt
+
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+        if name in _STATE_FIELD_SET:
+            self.__dict__.pop("_kernel_t", None)
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d.pop("_kernel_t", None)
+        return d
 
 
 def batch_threads(batch: int, threads: int | None = None) -> int:
@@ -634,13 +654,13 @@ class Simulator:
         go in as plain tuples (typed faster by numba's dispatcher than namedtuples)."""
         if self.modal:
             args = (n_sub, self._model_t, self._modal_t, self._wind_t if wind is None else tuple(wind),
-                    tuple(state.kernel()), pitch_ref, torque_ref, self._scratch_t if scratch is None else tuple(scratch))
+                    state.kernel_tuple(), pitch_ref, torque_ref, self._scratch_t if scratch is None else tuple(scratch))
             if self.threads > 1 and wind is None and scratch is None and state.batch == self.batch:
                 _run_chunks(MK.advance_modal, args, self._chunks, self.threads)
             else:
                 MK.advance_modal(*args, 0, state.batch)
             return
-        K.advance(n_sub, self._model_t, self._wind_t if wind is None else tuple(wind), tuple(state.kernel()),
+        K.advance(n_sub, self._model_t, self._wind_t if wind is None else tuple(wind), state.kernel_tuple(),
                   pitch_ref, torque_ref, self._scratch_t if scratch is None else tuple(scratch))
 
     def step(self, state: SimState, pitch_ref: np.ndarray, torque_ref: np.ndarray) -> np.ndarray:
@@ -655,7 +675,7 @@ class Simulator:
         """
         self._advance(self.config.substeps, state, pitch_ref, torque_ref)
         status = self._scratch.status
-        if status.any():
+        if np.count_nonzero(status):  # (a tenth of the cost of status.any() on a small array)
             bad = int(np.flatnonzero(status)[0])
             vals = np.concatenate([state.x[bad], state.pitch[bad], [state.gen_torque[bad]]])
             names = [self.state_names[i] for i in np.flatnonzero(~np.isfinite(vals))] or ["loads"]
