@@ -9,6 +9,7 @@ classes only hold one of these and map the API.
 """
 from __future__ import annotations
 
+from operator import itemgetter
 from typing import Any, Mapping
 
 import numpy as np
@@ -226,6 +227,10 @@ class TurbineBatch:
         # "yaw_moment" in the observation, reward and info is this structure's yaw load (YawBrMzp for the
         # modal model, the aerodynamic yaw_moment for the hinge model; layout.YAW_LOAD_CHANNEL)
         self.i_yaw = O[self.config.yaw_channel]
+        # the single env's info scalars by one itemgetter over the output row (the yaw load of this structure)
+        self._info_rows = tuple(
+            (tuple(k for k, _ in sc), itemgetter(*(self.i_yaw if k == "yaw_moment" else i for k, i in sc)))
+            for sc in (INFO_SCALARS, MEASURED_SCALARS))
         self._obs_cols[OBS_NAMES.index("yaw_moment")] = self.i_yaw
         self._trims: dict[tuple, Any] = {}
         self.sim: Simulator | None = None
@@ -432,19 +437,16 @@ class TurbineBatch:
 
     def info_single(self, b: int = 0) -> dict:
         """The same for one turbine as Python floats and (3,) arrays (the single env's ``info``)."""
+        (keys, get), (mkeys, mget) = self._info_rows
         row = self.out[b]
-        o = row.tolist()  # Python floats, as float(row[i])
-        info = {k: o[i] for k, i in INFO_SCALARS}
-        info["yaw_moment"] = o[self.i_yaw]
+        info = dict(zip(keys, get(row.tolist())))  # Python floats, as float(row[i])
         for k, i in INFO_BLADES:
             info[k] = row[i:i + 3].copy()
         info["pitch_demand"] = self.pitch_ref[b].copy()
         info["power_setpoint"] = float(self.power_set[b])
         info["mean_wind"] = float(self.mean_speed[b])
         mrow = self.meas[b]
-        m = mrow.tolist()
-        meas = {k: m[i] for k, i in MEASURED_SCALARS}
-        meas["yaw_moment"] = m[self.i_yaw]
+        meas = dict(zip(mkeys, mget(mrow.tolist())))
         for k, i in MEASURED_BLADES:
             meas[k] = mrow[i:i + 3].copy()
         meas.update(pitch_demand=info["pitch_demand"], power_setpoint=info["power_setpoint"],
