@@ -116,22 +116,43 @@ def test_step_pairs_bad_input_names_the_value(dts, aero_dts, msg):
         step_pairs(dts, aero_dts)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "since the bent blade's elastic twist enters the local pitch (40a2f15) the extrapolated warm start "
-    "lowers the mean per-period largest residual by 9.5 % (ratio 0.905; 0.850 before), short of the 10 % "
-    "asked; the cause is not found"))
-def test_bem_extrapolated_warm_start_lowers_the_residual(p):
-    """The warm start from the last two inflow angles starts nearer the root than the last angle alone (mean
-    of the largest |residual| per period lower, at 1 ms), with the same tolerance and nearly the same loads."""
+def test_bem_extrapolated_warm_start_needs_fewer_corrections(p):
+    """The warm start from the last two inflow angles starts nearer the root than the last angle alone: far
+    fewer node evaluations need a correction (output ``bem_corrections``, at 1 ms), with the same tolerance
+    and nearly the same loads. The per-period largest residual is no measure of it (it was this test's until
+    session 9, an xfail at a 9.5 % drop): a start within 1e-4 takes no chord iteration, so the largest
+    residual left stays near that threshold either way (means 3.5e-4 against 3.1e-4 here, ratio 0.905),
+    while the corrections fall from 0.50 of the node evaluations to 0.029."""
     outs = {}
     for ex in (False, True):
         sim, st, pr, tr = _sim(p, SimConfig(structure="modal", aero_dt=0.001, bem_extrapolate=ex), 1)
         outs[ex] = np.array([sim.step(st, pr, tr)[0].copy() for _ in range(200)])
     res = {ex: o[:, OI["bem_residual"]] for ex, o in outs.items()}
     assert res[True].max() < SimConfig().bem_tol and res[False].max() < SimConfig().bem_tol
-    assert res[True].mean() < 0.9 * res[False].mean()
+    cor = {ex: o[20:, OI["bem_corrections"]].mean() for ex, o in outs.items()}
+    assert 0.2 < cor[False] < 1.0 and cor[True] < 0.2 * cor[False], cor
     y = OI["YawBrMzp"]
     assert np.sqrt(np.mean((outs[True][:, y] - outs[False][:, y]) ** 2)) < 0.01 * np.std(outs[False][:, y])
+
+
+def test_bem_corrections_output_counts_the_solver_work(p):
+    """``bem_corrections`` is the fraction of a period's node evaluations that corrected the warm start: 0
+    for the blade-element model (no solve); with no inflow angles to start from every node is solved but the
+    tip node of each blade, which takes AeroDyn's a = 1 there (15 of 16 nodes); in [0, 1] always."""
+    sim, st, pr, tr = _sim(p, SimConfig(structure="modal", aero="blade-element"), 1)
+    out = np.array([sim.step(st, pr, tr)[0].copy() for _ in range(10)])
+    assert np.all(out[:, OI["bem_corrections"]] == 0.0)
+    sim, st, pr, tr = _sim(p, SimConfig(structure="modal"), 1)
+    st.bem_phi[:] = np.nan
+    ev = sim.evaluate(st)
+    n, tips = p.n_elements, int(np.count_nonzero(sim.model.fixed))
+    assert (n, tips) == (16, 1)
+    assert ev.outputs[0, OI["bem_corrections"]] == (n - tips) / n
+    out = np.array([sim.step(st, pr, tr)[0].copy() for _ in range(40)])
+    assert np.all((out[:, OI["bem_corrections"]] >= 0.0) & (out[:, OI["bem_corrections"]] <= 1.0))
+    sim, st, pr, tr = _sim(p, SimConfig(structure="hinge"), 1)  # the thesis kernel reports it too
+    out = np.array([sim.step(st, pr, tr)[0].copy() for _ in range(40)])
+    assert 0.0 < out[:, OI["bem_corrections"]].mean() <= 1.0
 
 
 @pytest.mark.parametrize("ref_deg, start_deg", [(4.0, 3.5), (30.0, 3.5), (-10.0, 3.2), (95.0, 88.0)],

@@ -305,8 +305,9 @@ def _node_loads(geo, cl_tab, cd_tab, chord, w, twist, afi, fixed, vx, vy, ri, be
     inflow components vx (normal) and vy (in-plane) at node ``i`` of blade ``k``: BEM with the continuation
     state (phis, derv) of turbine ``b`` and the Pitt/Peters skewed-wake correction (skew angle ``chi0``,
     node distance from the shaft over the tip's ``rrel``, ``sin_psi_s`` of the blade's skew azimuth), or
-    blade element without induction. Returns (fn, ft, |residual|, refresh) (``refresh``: recompute the
-    residual slopes from this node on).
+    blade element without induction. Returns (fn, ft, |residual|, refresh, corrected) (``refresh``:
+    recompute the residual slopes from this node on; ``corrected`` 1.0 where the warm start took a chord
+    iteration or a bracketed re-solve, else 0.0).
 
     Warm start: ``phis`` holds the last root extrapolated by its change over the last aerodynamic step
     (``dphi``), the start for the next step (``advance``); an evaluation at the same instant again (the
@@ -325,6 +326,7 @@ def _node_loads(geo, cl_tab, cd_tab, chord, w, twist, afi, fixed, vx, vy, ri, be
     kskew = geo[G_skew_factor]
     skew = kskew != 0.0 and bem
     absres = 0.0
+    corrected = 0.0
     theta = beta_k + twist[i]
     af = afi[i]
     if fixed[i] and tipl and bem:
@@ -357,6 +359,7 @@ def _node_loads(geo, cl_tab, cd_tab, chord, w, twist, afi, fixed, vx, vy, ri, be
                                                     a0, ida, 3, r_tip, r_hub, tipl, hubl, indd)
             refresh = True
             solved = True
+            corrected = 1.0
         if refresh:
             hh = 1e-6
             r2 = bem_residual(ph + hh, vx, vy, ri, chord[i], theta, af, cl_tab, cd_tab, a0, ida,
@@ -368,6 +371,7 @@ def _node_loads(geo, cl_tab, cd_tab, chord, w, twist, afi, fixed, vx, vy, ri, be
             # (sin, cos of the small step by angle addition instead of two library calls)
             d = -res / dd
             ph = ph + d
+            corrected = 1.0
             s, c = sincos_step(s, c, d)
             res, a, ap, cl, cd, s, c = bem_residual_sc(ph, s, c, vx, vy, ri, chord[i], theta, af, cl_tab,
                                                        cd_tab, a0, ida, 3, r_tip, r_hub, tipl, hubl, indd)
@@ -411,7 +415,7 @@ def _node_loads(geo, cl_tab, cd_tab, chord, w, twist, afi, fixed, vx, vy, ri, be
         qd = 0.5 * rho * (u * u + vv * vv) * chord[i] * w[i]
         fn = qd * (cl * c + cd * s)
         ft = qd * (cl * s - cd * c)
-    return fn, ft, absres, refresh
+    return fn, ft, absres, refresh, corrected
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
@@ -438,8 +442,9 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
     :func:`advance`, passed one by one: a tuple argument of a non-inlined call is copied by value) at
     physics step ``nstep``, time ``t`` [s]; fills
     ``acc`` (3, NACC), the per-blade sums of :data:`~wind_turbine_env.layout.ACC`, and ``vwind`` (3, n_nodes)
-    with the free wind at the nodes. Returns the max |BEM residual| over nodes after the continuation step
-    and the skew angle chi0 [rad] of the disk-averaged relative inflow.
+    with the free wind at the nodes. Returns the max |BEM residual| over nodes after the continuation step,
+    the skew angle chi0 [rad] of the disk-averaged relative inflow and the count of nodes whose warm start
+    took a correction.
 
     Two passes: the free wind at every node first (and its disk average, as AeroDyn's ``DiskAvgValues``),
     then the aerodynamics, where the Pitt/Peters skewed-wake correction needs that average."""
@@ -506,6 +511,7 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
     el = vl / vip if vip > 0.0 else 0.0
     # ---- pass 2: aerodynamics
     resmax = 0.0
+    ncorr = 0.0
     for k in range(3):
         psi = x[X_azimuth] + k * THIRD
         sp = math.sin(psi)
@@ -533,9 +539,10 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
             if tip:
                 vx *= cth
             vy = omega * reff + flow[1, k, i]
-            fn, ft, res, refresh = _node_loads(geo, cl_tab, cd_tab, chord, w, twist, afi, fixed, vx, vy, ri, beta[k], i,
-                                               phis, derv, dphi, b, k, refresh, advance, chi0, reff / rtip_k,
-                                               sin_psi_s)
+            fn, ft, res, refresh, cor = _node_loads(geo, cl_tab, cd_tab, chord, w, twist, afi, fixed, vx, vy, ri,
+                                                    beta[k], i, phis, derv, dphi, b, k, refresh, advance, chi0,
+                                                    reff / rtip_k, sin_psi_s)
+            ncorr += cor
             if res > resmax:
                 resmax = res
             if tip:
@@ -566,7 +573,7 @@ def _aero_eval(b, geo, r, w, chord, twist, afi, fixed, fweight, cl_tab, cd_tab, 
             acc[k, A_root_wind] /= nroot
         if ntip > 0:
             acc[k, A_tip_wind] /= ntip
-    return resmax, chi0
+    return resmax, chi0, ncorr
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, inline="always")
@@ -677,15 +684,20 @@ def advance(n_sub, model, wind, state, beta_ref, tau_ref, scratch):
         acc = scratch.acc[b]
         u = scratch.u[b]
         tref = min(max(tau_ref[b], 0.0), geo[G_gen_tmax])
+        ncorr = 0.0
+        nevals = 0
         for sub in range(n_sub + 1):
             if sub % m_aero == 0 or sub == n_sub:  # multi-rate: the blade sums held between updates
                 fi = int(wnd[W_field_index])
-                res, chi0 = _aero_eval(b, geo, model.r, model.dr, model.chord, model.twist, model.airfoil,
+                res, chi0, cor = _aero_eval(b, geo, model.r, model.dr, model.chord, model.twist, model.airfoil,
                                        model.fixed, model.force_weight, model.cl, model.cd, wnd, wind.shear[b],
                                        wind.track[b], wind.turb[b], wind.field[fi], wind.tower[fi], wind.field_prm[b],
                                        wind.uniform[b], wind.tower_line[b], wind.node_flow[b], wind.seed[b],
                                        wind.noise[b], wind.noise_hold, xb, beta[b], state.bem_phi, state.bem_deriv,
-                                       state.bem_dphi, nsteps[b], time[b], sub == 0, acc, scratch.node_wind[b])
+                                            state.bem_dphi, nsteps[b], time[b], sub == 0, acc,
+                                            scratch.node_wind[b])
+                ncorr += cor
+                nevals += 1
             if sub == n_sub:
                 break
             om = xb[X_rotor_speed]
@@ -801,6 +813,7 @@ def advance(n_sub, model, wind, state, beta_ref, tau_ref, scratch):
             o[O_energy_aero + j] = energy[b, j]
         o[O_bem_residual] = res
         o[O_skew_angle] = chi0
+        o[O_bem_corrections] = ncorr / (3.0 * nevals * geo[G_n_nodes])
         # OpenFAST channels: the hinge model's equivalents, NaN where it has none (no gravity, no side-side
         # tower, no edgewise DOF, no yaw-bearing loads); RtAeroMyi/Mzi are its aerodynamic tilt and yaw
         # moments (about the hub and the yaw axis: the nearest equivalents)

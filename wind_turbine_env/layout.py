@@ -230,6 +230,8 @@ OUTPUT = Layout("output", "O", (
     Entry("energy_loss", "J", "energy dissipated by friction and drivetrain damping"),
     Entry("bem_residual", "-", "largest |BEM residual| over the nodes after the continuation step"),
     Entry("skew_angle", "rad", "angle between the shaft axis and the disk-averaged relative inflow (AeroDyn RtSkew)"),
+    Entry("bem_corrections", "-", "fraction of the period's BEM node evaluations whose warm start took a correction "
+          "(a chord iteration or a bracketed re-solve): the solver's work beyond one residual per node"),
     *OPENFAST_LOADS,
 ), "NOUT")
 

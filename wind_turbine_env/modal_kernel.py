@@ -52,7 +52,8 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
     forces fn, ft (3, n) [N], the free wind at the nodes ``vwind`` (3, n) and the per-blade sums ``acc``
     (3, NACC). Two passes as :func:`kernel._aero_eval`: the inflow at every node (fn, ft hold its normal and
     in-plane components meanwhile) and its disk average for the Pitt/Peters skew angle, then the BEM loads.
-    Returns the largest |BEM residual| and the skew angle [rad]."""
+    Returns the largest |BEM residual|, the skew angle [rad] and the count of nodes whose warm start took a
+    correction."""
     n = int(geo[G_n_nodes])
     r_hub = geo[G_r_hub]
     rh = geo[G_r_hinge]
@@ -93,6 +94,7 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
     psi0 = q[IGA] + q[IDT]
     r = model.r
     resmax = 0.0
+    ncorr = 0.0
     vn = 0.0
     vu = 0.0
     vl = 0.0
@@ -187,10 +189,11 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
                 sx += q[3 * k + L] * phia[L, 2, i]
                 sy += q[3 * k + L] * phia[L, 3, i]
             dtw = ed.elastic_twist(sx, sy, s2p, c2p)
-            fni, fti, res, refresh = _node_loads(geo, model.cl, model.cd, model.chord, model.dr, model.twist,
-                                                 model.airfoil, model.fixed, fn[k, i], ft[k, i], ri, beta[k] + dtw,
-                                                 i, phis, derv, dphi, b, k, refresh, advance, chi0, ri / rtip,
-                                                 sin_psi_s)
+            fni, fti, res, refresh, cor = _node_loads(geo, model.cl, model.cd, model.chord, model.dr, model.twist,
+                                                      model.airfoil, model.fixed, fn[k, i], ft[k, i], ri,
+                                                      beta[k] + dtw, i, phis, derv, dphi, b, k, refresh, advance,
+                                                      chi0, ri / rtip, sin_psi_s)
+            ncorr += cor
             if res > resmax:
                 resmax = res
             fn[k, i] = fni
@@ -210,7 +213,7 @@ def _aero_modal(b, geo, model, wind, sp, phia, q, v, beta, phis, derv, dphi, nst
             acc[k, A_root_wind] /= nroot
         if ntip > 0:
             acc[k, A_tip_wind] /= ntip
-    return resmax, chi0
+    return resmax, chi0, ncorr
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST, nogil=True)
@@ -256,8 +259,10 @@ def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch, 
         bc = tmps[b, 5 * NQ:]
         acc = scratch.acc[b]
         tref = min(max(tau_ref[b], 0.0), geo[G_gen_tmax])
-        res, chi0 = _aero_modal(b, geo, model, wind, sp, phia, q, v, beta[b], state.bem_phi, state.bem_deriv,
-                                state.bem_dphi, nsteps[b], time[b], True, fn, ft, acc, scratch.node_wind[b])
+        res, chi0, ncorr = _aero_modal(b, geo, model, wind, sp, phia, q, v, beta[b], state.bem_phi,
+                                       state.bem_deriv, state.bem_dphi, nsteps[b], time[b], True, fn, ft, acc,
+                                       scratch.node_wind[b])
+        nevals = 1
         tot = ed.accelerations(sp, phia, model.r, q, v, v, q[IGA] + q[IDT], beta[b], fn, ft, tau_g[b], a, work)
         for sub in range(n_sub):
             om0 = v[IGA] + v[IDT]
@@ -270,17 +275,21 @@ def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch, 
             nsteps[b] += 1
             time[b] = nsteps[b] * dt  # counted, not summed
             if sub == n_sub - 1 or m_aero == 1:  # the loads at this step (the last: those of the outputs)
-                res, chi0 = _aero_modal(b, geo, model, wind, sp, phia, q, vpred, beta[b], state.bem_phi,
-                                        state.bem_deriv, state.bem_dphi, nsteps[b], time[b], False, fn, ft, acc,
-                                        scratch.node_wind[b])
+                res, chi0, cor = _aero_modal(b, geo, model, wind, sp, phia, q, vpred, beta[b], state.bem_phi,
+                                             state.bem_deriv, state.bem_dphi, nsteps[b], time[b], False, fn, ft,
+                                             acc, scratch.node_wind[b])
+                ncorr += cor
+                nevals += 1
             elif sub % m_aero == 0:  # an aerodynamic step starts: its loads at its centre, held over it
                 for j in range(NQ):
                     qc[j] = q[j] + tau * vpred[j] + 0.5 * tau * tau * a[j]
                     vc[j] = vpred[j] + tau * a[j]
                 _pitch_ahead(geo, beta[b], beta_ref[b], tau, bc)  # the pitch at the centre too
-                res, chi0 = _aero_modal(b, geo, model, wind, sp, phia, qc, vc, bc, state.bem_phi,
-                                        state.bem_deriv, state.bem_dphi, nsteps[b] + hc, (2 * nsteps[b] + mc) * hdt,
-                                        False, fn, ft, acc, scratch.node_wind[b])
+                res, chi0, cor = _aero_modal(b, geo, model, wind, sp, phia, qc, vc, bc, state.bem_phi,
+                                             state.bem_deriv, state.bem_dphi, nsteps[b] + hc,
+                                             (2 * nsteps[b] + mc) * hdt, False, fn, ft, acc, scratch.node_wind[b])
+                ncorr += cor
+                nevals += 1
             if sub == n_sub - 1 or sub % m_aero == 0:  # new loads: their projections on the modes
                 ed.project_node_loads(phia, model.r, fn, ft, work)
             # the new accelerations go to the work tail, then the trapezoidal velocity update
@@ -315,6 +324,7 @@ def advance_modal(n_sub, model, modal, wind, state, beta_ref, tau_ref, scratch, 
         _outputs_modal(b, geo, model, wind, sp, q, v, a, beta, tau_g, beta_ref, time, energy, tot, res, acc,
                        loads[b], out[b], scratch.status)
         out[b, O_skew_angle] = chi0
+        out[b, O_bem_corrections] = ncorr / (3.0 * nevals * geo[G_n_nodes])
 
 
 @njit(cache=True, _nrt=False, error_model="numpy", fastmath=FAST)
