@@ -3,9 +3,10 @@
 
 Set-up: the structure's physics step (``--dt``), 25 ms control, default ``bem`` aero, full wind field:
 power-law shear, tower shadow, Kaimal turbulence (IEC class C) and a Gaussian wake sweeping +-25 m, trimmed
-start, commands held. Wind generation (once per episode) is timed apart from stepping. Each pair of
-``--dt`` and ``--aero-dt`` with aero_dt >= dt (the first is the reference: by default 1 ms for both, the
-kernel of the single-rate code) runs the same winds; the ratios are CPU-time ratios.
+start, commands held. Wind generation (once per episode) is timed apart from stepping. The single-turbine
+line also gives the mean ``bem_corrections`` output: the BEM solver's work, which the load does not change.
+Each pair of ``--dt`` and ``--aero-dt`` with aero_dt >= dt (the first is the reference: by default 1 ms for
+both, the kernel of the single-rate code) runs the same winds; the ratios are CPU-time ratios.
 The batch runs once per ``--threads`` (``SimConfig.threads``, 0 = automatic; the first is the reference),
 ``--repeat`` times in turn on the same winds: the wall-clock ratio is what the threads buy, the CPU ratio
 their overhead (both medians of the paired repeats).
@@ -27,7 +28,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 from wind_turbine_env import SimConfig, Simulator, WindConfig, load_turbine, trim
-from wind_turbine_env.simulator import MAX_THREADS
+from wind_turbine_env.simulator import MAX_THREADS, OUTPUT_INDEX
 from wind_turbine_env.wind.realization import realize
 
 from wind_turbine_env.evaluation.aero_rate import step_pairs
@@ -51,15 +52,21 @@ def make(p, winds, op, cfg):
 
 
 def run(sim, st, op, duration):
+    """Wall and process CPU time of ``duration`` simulated, and the mean ``bem_corrections`` output (the BEM
+    solver's work: the same whatever the machine's load), read every 10th period."""
     n = sim.batch
     pr, tr = np.full((n, 3), op.pitch), np.full(n, op.gen_torque)
     sim.step(st, pr, tr)  # compile / load cache
     steps = int(round(duration / sim.config.control_dt))
+    ic = OUTPUT_INDEX["bem_corrections"]
+    corr = []
     t0 = time.perf_counter()
     c0 = time.process_time()
-    for _ in range(steps):
-        sim.step(st, pr, tr)
-    return time.perf_counter() - t0, time.process_time() - c0
+    for k in range(steps):
+        out = sim.step(st, pr, tr)
+        if k % 10 == 0:
+            corr.append(out[:, ic].mean())
+    return time.perf_counter() - t0, time.process_time() - c0, float(np.mean(corr))
 
 
 def main(argv=None) -> int:
@@ -95,12 +102,12 @@ def main(argv=None) -> int:
     for (d, ad), cfg in zip(steps, cfgs):
         tag = f"{a.structure}, dt {d * 1e3:g} ms, aero_dt {ad * 1e3:g} ms"
         sim, st = make(p, single, op, cfg)
-        wall, cpu = run(sim, st, op, a.duration)
+        wall, cpu, corr = run(sim, st, op, a.duration)
         ref.setdefault("single", cpu)
         print(f"{tag}: single turbine: {a.duration:g} s simulated in {wall:.2f} s wall -> real-time factor "
               f"{a.duration / wall:.0f}x (wind generation {tw1:.2f} s, once per episode)")
         print(f"    process CPU time {cpu:.2f} s -> {a.duration / cpu:.0f}x; CPU ratio to the first "
-              f"{ref['single'] / cpu:.2f}x")
+              f"{ref['single'] / cpu:.2f}x; BEM corrections {corr:.3f} of the node evaluations")
         if a.batch > 0:
             bd = a.batch_steps_duration or a.duration
             runs = {t: [] for t in a.threads}
@@ -108,9 +115,9 @@ def main(argv=None) -> int:
                 for t in a.threads:
                     sim, st = make(p, batch, op, dataclasses.replace(cfg, threads=t or None))
                     runs[t].append((sim.threads, *run(sim, st, op, bd)))
-            base = np.array([r[1:] for r in runs[a.threads[0]]])
+            base = np.array([r[1:3] for r in runs[a.threads[0]]])
             for t, rs in runs.items():
-                wc = np.array([r[1:] for r in rs])
+                wc = np.array([r[1:3] for r in rs])
                 wall, cpu = np.median(wc, axis=0)
                 ref.setdefault("batch", cpu)
                 print(f"{tag}: batch of {a.batch}, {rs[0][0]} thread(s) (--threads {t}): {a.batch * bd:g} "
