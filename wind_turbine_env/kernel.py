@@ -689,13 +689,12 @@ def advance(n_sub, model, wind, state, beta_ref, tau_ref, scratch):
         for sub in range(n_sub + 1):
             if sub % m_aero == 0 or sub == n_sub:  # multi-rate: the blade sums held between updates
                 fi = int(wnd[W_field_index])
-                res, chi0, cor = _aero_eval(b, geo, model.r, model.dr, model.chord, model.twist, model.airfoil,
-                                       model.fixed, model.force_weight, model.cl, model.cd, wnd, wind.shear[b],
-                                       wind.track[b], wind.turb[b], wind.field[fi], wind.tower[fi], wind.field_prm[b],
-                                       wind.uniform[b], wind.tower_line[b], wind.node_flow[b], wind.seed[b],
-                                       wind.noise[b], wind.noise_hold, xb, beta[b], state.bem_phi, state.bem_deriv,
-                                            state.bem_dphi, nsteps[b], time[b], sub == 0, acc,
-                                            scratch.node_wind[b])
+                res, chi0, cor = _aero_eval(
+                    b, geo, model.r, model.dr, model.chord, model.twist, model.airfoil, model.fixed,
+                    model.force_weight, model.cl, model.cd, wnd, wind.shear[b], wind.track[b], wind.turb[b],
+                    wind.field[fi], wind.tower[fi], wind.field_prm[b], wind.uniform[b], wind.tower_line[b],
+                    wind.node_flow[b], wind.seed[b], wind.noise[b], wind.noise_hold, xb, beta[b], state.bem_phi,
+                    state.bem_deriv, state.bem_dphi, nsteps[b], time[b], sub == 0, acc, scratch.node_wind[b])
                 ncorr += cor
                 nevals += 1
             if sub == n_sub:
