@@ -114,10 +114,11 @@ def main(argv=None) -> int:
             for _ in range(a.repeat):
                 for t in a.threads:
                     sim, st = make(p, batch, op, dataclasses.replace(cfg, threads=t or None))
-                    runs[t].append((sim.threads, *run(sim, st, op, bd)))
-            base = np.array([r[1:3] for r in runs[a.threads[0]]])
+                    wall, cpu, _ = run(sim, st, op, bd)
+                    runs[t].append((sim.threads, wall, cpu))
+            base = np.array([r[1:] for r in runs[a.threads[0]]])
             for t, rs in runs.items():
-                wc = np.array([r[1:3] for r in rs])
+                wc = np.array([r[1:] for r in rs])
                 wall, cpu = np.median(wc, axis=0)
                 ref.setdefault("batch", cpu)
                 print(f"{tag}: batch of {a.batch}, {rs[0][0]} thread(s) (--threads {t}): {a.batch * bd:g} "
