@@ -675,7 +675,7 @@ class Simulator:
         """
         self._advance(self.config.substeps, state, pitch_ref, torque_ref)
         status = self._scratch.status
-        if np.count_nonzero(status):  # (a tenth of the cost of status.any() on a small array)
+        if np.count_nonzero(status):  # cheaper than status.any() on a small array
             bad = int(np.flatnonzero(status)[0])
             vals = np.concatenate([state.x[bad], state.pitch[bad], [state.gen_torque[bad]]])
             names = [self.state_names[i] for i in np.flatnonzero(~np.isfinite(vals))] or ["loads"]
